@@ -1,0 +1,34 @@
+# hairstudio: `make demo` runs the bundled sample, `make test` the whole test suite.
+# Both install what is missing first (Debian libraries, the virtual environment, the package).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+DEMO_OUT ?= out/demo
+
+.PHONY: demo test bench system-deps install clean
+
+system-deps:
+	@sh tools/system-deps.sh
+
+$(BIN)/activate:
+	$(PYTHON) -m venv $(VENV)
+
+$(VENV)/.installed: $(BIN)/activate setup.cfg pyproject.toml
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $@
+
+install: system-deps $(VENV)/.installed
+
+# The headless reconstruction of the bundled sample (the window arrives with issue 5).
+demo: install
+	$(BIN)/hairstudio demo --headless $(DEMO_OUT)
+
+test: install
+	$(BIN)/python -m pytest -q
+
+bench: install
+	$(BIN)/hairstudio bench
+
+clean:
+	rm -rf $(VENV) out build *.egg-info

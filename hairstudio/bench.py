@@ -1,0 +1,111 @@
+"""``hairstudio bench``: time every stage on the bundled sample, with peak memory.
+
+Each stage's peak is the largest resident set size (RSS) of the process sampled every
+10 ms while the stage ran; ``total`` is the whole run including loading and writing.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from pathlib import Path
+
+from hairstudio.stages.graph import STAGE_ORDER
+
+
+class RssSampler:
+    """Samples this process's resident set size in a background thread."""
+
+    def __init__(self, interval: float = 0.01):
+        self.interval = interval
+        self.peak = 0
+        self._stop = threading.Event()
+        self._page = os.sysconf("SC_PAGE_SIZE")
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+
+    def rss(self) -> int:
+        with open("/proc/self/statm") as statm:
+            return int(statm.read().split()[1]) * self._page
+
+    def _loop(self):
+        while not self._stop.is_set():
+            self.peak = max(self.peak, self.rss())
+            time.sleep(self.interval)
+
+    def reset(self) -> None:
+        self.peak = self.rss()
+
+    def __enter__(self):
+        self.reset()
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+
+
+def bench_preset(preset: str, out_dir: Path) -> dict:
+    """Run the sample at ``preset``; returns seconds and peak RSS (bytes) per stage."""
+    from hairstudio.cli import sample_cameras
+    from hairstudio.reconstruction import load_inputs, make_report, run_pipeline, write_outputs
+    from hairstudio.stages.graph import build_pipeline
+
+    peaks: dict[str, int] = {}
+    with RssSampler() as sampler:
+        started = time.perf_counter()
+        capture, head = load_inputs(sample_cameras())
+        load_seconds = time.perf_counter() - started
+        pipeline = build_pipeline(capture, head, preset)
+        current = {"node": None}
+
+        def on_event(event):
+            if event.node != current["node"]:
+                current["node"] = event.node
+                sampler.reset()
+            if event.seconds is not None:
+                peaks[event.node] = max(sampler.peak, sampler.rss())
+
+        reconstruction = run_pipeline(pipeline, on_event)
+        write_started = time.perf_counter()
+        sampler.reset()
+        report = make_report(reconstruction, capture, head, preset, time.perf_counter() - started, {})
+        write_outputs(out_dir, reconstruction, capture, head, report)
+        peaks["export"] = max(sampler.peak, sampler.rss())
+        seconds = dict(reconstruction.seconds)
+        seconds["load"] = load_seconds
+        seconds["export"] = time.perf_counter() - write_started
+        seconds["total"] = time.perf_counter() - started
+        peaks["total"] = max(peaks.values())
+    return {"seconds": seconds, "peak": peaks, "report": report}
+
+
+def format_table(runs: dict) -> str:
+    """A Markdown table of seconds and peak RSS per stage for each preset."""
+    presets = list(runs)
+    header = "| stage | " + " | ".join(f"{p} s | {p} peak MiB" for p in presets) + " |"
+    rule = "| --- | " + " | ".join("---: | ---:" for _ in presets) + " |"
+    lines = [header, rule]
+    for stage in ("load",) + STAGE_ORDER + ("export", "total"):
+        cells = []
+        for preset in presets:
+            seconds = runs[preset]["seconds"].get(stage)
+            peak = runs[preset]["peak"].get(stage)
+            cells.append(f"{seconds:.2f}" if seconds is not None else "")
+            cells.append(f"{peak / 2**20:.0f}" if peak is not None else "")
+        lines.append(f"| {stage} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def run_benchmark(presets, output) -> int:
+    """Run the presets in order, print the table and each run's mask IoU."""
+    runs = {}
+    for preset in presets:
+        runs[preset] = bench_preset(preset, Path(output) / preset)
+    print(format_table(runs))
+    for preset, run in runs.items():
+        report = run["report"]
+        ious = ", ".join(f"{name} {view['iou']:.3f}" for name, view in report["views"].items())
+        print(f"{preset}: {report['strands']} strands, {report['points']} points; mask IoU {ious}")
+    return 0

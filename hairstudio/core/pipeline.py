@@ -1,0 +1,253 @@
+"""The pipeline: a graph of stages, its cache, and runs that can be cancelled.
+
+Each node binds a stage's named inputs to sources (raw inputs, hashed once at load) or to
+other nodes. A node's key hashes its stage, version, params and its inputs' keys, so an edit
+changes the key of that node and of everything downstream, and nothing upstream; going back
+to an old value finds the old result in the cache.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterator, Mapping
+
+from hairstudio.core.errors import Cancelled
+from hairstudio.core.stage import Progress, Stage, cache_key
+
+
+@dataclass(frozen=True)
+class Source:
+    """A raw input of the pipeline with its key computed once (e.g. a hash of image bytes).
+
+    Parameters
+    ----------
+    key : str
+        Content key of ``value``.
+    value : object
+    """
+
+    key: str
+    value: Any
+
+
+@dataclass
+class Node:
+    """A stage placed in the graph.
+
+    Parameters
+    ----------
+    stage : Stage
+    params : frozen dataclass
+        An instance of ``stage.Params``.
+    bindings : dict of str to str
+        Stage input name to the name of a source or of another node.
+    """
+
+    stage: Stage
+    params: Any
+    bindings: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class StageEvent:
+    """What a run reports: a node's progress, or its completion.
+
+    Parameters
+    ----------
+    node : str
+        Node name.
+    progress : Progress
+    cached : bool
+        True when the result came from the cache without running.
+    seconds : float or None
+        Wall time of the node once done (None while running).
+    """
+
+    node: str
+    progress: Progress
+    cached: bool = False
+    seconds: float | None = None
+
+
+class ResultCache:
+    """Results by key, least recently used dropped first beyond ``capacity`` entries."""
+
+    def __init__(self, capacity: int = 64):
+        self.capacity = capacity
+        self._items: OrderedDict[str, Any] = OrderedDict()
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._items
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def get(self, key: str):
+        value = self._items[key]
+        self._items.move_to_end(key)
+        return value
+
+    def put(self, key: str, value) -> None:
+        self._items[key] = value
+        self._items.move_to_end(key)
+        while len(self._items) > self.capacity:
+            self._items.popitem(last=False)
+
+    def keys(self):
+        return list(self._items)
+
+
+class Pipeline:
+    """A directed acyclic graph of stage nodes over named sources.
+
+    Parameters
+    ----------
+    cache : ResultCache, optional
+    """
+
+    def __init__(self, cache: ResultCache | None = None):
+        self.sources: dict[str, Source] = {}
+        self.nodes: dict[str, Node] = {}
+        self.cache = cache if cache is not None else ResultCache()
+
+    # --- building --------------------------------------------------------------------
+    def set_source(self, name: str, value, key: str) -> None:
+        """Set a raw input and its content key."""
+        self.sources[name] = Source(key, value)
+
+    def add(self, name: str, stage: Stage, params=None, **bindings: str) -> None:
+        """Add a node; every stage input must be bound (default: a source or node of that name)."""
+        if name in self.nodes or name in self.sources:
+            raise ValueError(f"node name {name!r} is taken")
+        params = stage.Params() if params is None else params
+        full = {inp: bindings.get(inp, inp) for inp in stage.inputs}
+        unknown = set(bindings) - set(stage.inputs)
+        if unknown:
+            raise ValueError(f"stage {stage.name} has no inputs {sorted(unknown)}")
+        self.nodes[name] = Node(stage, params, full)
+
+    def set_params(self, name: str, params) -> None:
+        """Replace a node's parameters (an edit; the cache keeps the old results)."""
+        node = self.nodes[name]
+        if not isinstance(params, node.stage.Params):
+            raise TypeError(f"{name}: expected {node.stage.Params.__name__}")
+        node.params = params
+
+    def update_params(self, name: str, **changes) -> None:
+        """Change some fields of a node's parameters."""
+        self.set_params(name, dataclasses.replace(self.nodes[name].params, **changes))
+
+    # --- keys and order --------------------------------------------------------------
+    def upstream(self, name: str) -> list[str]:
+        """Nodes ``name`` depends on, and ``name`` itself, in an order that runs them."""
+        order: list[str] = []
+        visiting: set[str] = set()
+
+        def visit(n: str):
+            if n in order or n in self.sources:
+                return
+            if n not in self.nodes:
+                raise KeyError(f"nothing named {n!r} in the pipeline")
+            if n in visiting:
+                raise ValueError(f"cycle through {n!r}")
+            visiting.add(n)
+            for dep in self.nodes[n].bindings.values():
+                visit(dep)
+            visiting.discard(n)
+            order.append(n)
+
+        visit(name)
+        return order
+
+    def order(self) -> list[str]:
+        """All nodes in an order that runs them."""
+        seen: list[str] = []
+        for name in self.nodes:
+            for n in self.upstream(name):
+                if n not in seen:
+                    seen.append(n)
+        return seen
+
+    def downstream(self, name: str) -> list[str]:
+        """Nodes whose result depends on ``name`` (a node or a source), not ``name`` itself."""
+        return [n for n in self.order() if n != name and name in self._ancestors(n)]
+
+    def _ancestors(self, name: str) -> set[str]:
+        found: set[str] = set()
+        stack = list(self.nodes[name].bindings.values())
+        while stack:
+            dep = stack.pop()
+            if dep not in found:
+                found.add(dep)
+                if dep in self.nodes:
+                    stack.extend(self.nodes[dep].bindings.values())
+        return found
+
+    def keys(self) -> dict[str, str]:
+        """The cache key of every node under the current params and sources."""
+        keys = {n: s.key for n, s in self.sources.items()}
+        for name in self.order():
+            node = self.nodes[name]
+            upstream = {inp: keys[dep] for inp, dep in node.bindings.items()}
+            keys[name] = cache_key(node.stage.name, node.stage.version, node.params, upstream)
+        return {n: keys[n] for n in self.nodes}
+
+    def is_cached(self, name: str) -> bool:
+        return self.keys()[name] in self.cache
+
+    def result(self, name: str):
+        """The cached result of a node under the current params (KeyError when not computed)."""
+        return self.cache.get(self.keys()[name])
+
+    # --- running ---------------------------------------------------------------------
+    def run(self, target: str | None = None,
+            should_stop: Callable[[], bool] | None = None) -> Iterator[StageEvent]:
+        """Compute ``target`` (default: every node), reusing cached results.
+
+        A generator of :class:`StageEvent`; it returns the dict of results by node name.
+        ``should_stop`` is polled at every yield of every stage; when it returns true the run
+        raises :class:`Cancelled` there, and the cache holds only finished results.
+        """
+        names = self.upstream(target) if target else self.order()
+        keys = self.keys()
+        results: dict[str, Any] = {}
+        for name in names:
+            node = self.nodes[name]
+            key = keys[name]
+            if key in self.cache:
+                results[name] = self.cache.get(key)
+                yield StageEvent(name, Progress(1.0, "cached"), cached=True, seconds=0.0)
+                continue
+            inputs = {inp: (self.sources[dep].value if dep in self.sources else results[dep])
+                      for inp, dep in node.bindings.items()}
+            started = time.perf_counter()
+            generator = node.stage.run(inputs, node.params)
+            try:
+                while True:
+                    progress = next(generator)
+                    if should_stop is not None and should_stop():
+                        generator.close()
+                        raise Cancelled(f"{name} cancelled")
+                    yield StageEvent(name, progress)
+            except StopIteration as finished:
+                result = finished.value
+            self.cache.put(key, result)
+            results[name] = result
+            yield StageEvent(name, Progress(1.0, "done"), seconds=time.perf_counter() - started)
+        return results
+
+    def compute(self, target: str | None = None) -> dict[str, Any]:
+        """Run to completion without reporting; returns the results by node name."""
+        return drain(self.run(target))
+
+
+def drain(events: Iterator[StageEvent]) -> Mapping[str, Any]:
+    """Exhaust a run generator and return its results."""
+    while True:
+        try:
+            next(events)
+        except StopIteration as finished:
+            return finished.value

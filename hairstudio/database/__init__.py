@@ -1,0 +1,1 @@
+"""Hairstyles: the procedural generator (and, with issue 3, the database built from it)."""

@@ -1,0 +1,1 @@
+"""Metrics of a reconstruction against its input masks or ground-truth strands."""

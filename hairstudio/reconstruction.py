@@ -1,0 +1,172 @@
+"""A whole reconstruction: load, run the pipeline with progress, write the outputs.
+
+Used by the command line and (later) the GUI's "export"; it sits above the stages, io and
+eval layers and below the front ends.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import time
+import tracemalloc
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from hairstudio import __version__
+from hairstudio.core.errors import InputError
+from hairstudio.core.pipeline import StageEvent
+from hairstudio.eval.masks import STRAND_WIDTH_PX, strand_mask_ious
+from hairstudio.head import HeadModel
+from hairstudio.io.cameras_file import read_cameras
+from hairstudio.io.images import write_png
+from hairstudio.io.mesh_files import write_mesh
+from hairstudio.io.strand_formats import write_data, write_hair, write_obj, write_ply
+from hairstudio.render import render_strands_shaded
+from hairstudio.stages.graph import STAGE_ORDER, build_pipeline
+
+
+@dataclass
+class Reconstruction:
+    """What a run produced, in memory.
+
+    Attributes
+    ----------
+    results : dict of str to object
+        Each node's result.
+    seconds : dict of str to float
+        Wall time per node (0 for cache hits).
+    peak_bytes : dict of str to int
+        Peak traced Python memory per node (when measured).
+    """
+
+    results: dict
+    seconds: dict
+    peak_bytes: dict = field(default_factory=dict)
+
+    @property
+    def strands(self):
+        return self.results["refine"]
+
+
+def load_inputs(cameras_json, head_path=None, scalp_path=None):
+    """Read the capture and the head; raises InputError on bad input."""
+    capture = read_cameras(cameras_json)
+    head = HeadModel.load(head_path, scalp_path) if head_path else HeadModel.reference()
+    return capture, head
+
+
+def run_pipeline(pipeline, on_event: Callable[[StageEvent], None] | None = None,
+                 measure_memory: bool = False) -> Reconstruction:
+    """Run every node, reporting each event; returns the Reconstruction."""
+    seconds, peaks = {}, {}
+    events = pipeline.run()
+    current = None
+    if measure_memory:
+        tracemalloc.start()
+    try:
+        while True:
+            try:
+                event = next(events)
+            except StopIteration as finished:
+                results = finished.value
+                break
+            if measure_memory and event.node != current:
+                current = event.node
+                tracemalloc.reset_peak()
+            if event.seconds is not None:
+                seconds[event.node] = event.seconds
+                if measure_memory:
+                    peaks[event.node] = tracemalloc.get_traced_memory()[1]
+            if on_event is not None:
+                on_event(event)
+    finally:
+        if measure_memory:
+            tracemalloc.stop()
+    return Reconstruction(results, seconds, peaks)
+
+
+def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report: dict) -> None:
+    """Write the contract's outputs into ``out_dir``.
+
+    Everything is written into a hidden staging folder first and moved into place at the
+    end, ``report.json`` last, so a failed run never leaves output that looks complete.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    staging = out_dir / ".hairstudio-partial"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
+    try:
+        results = reconstruction.results
+        strands = reconstruction.strands
+        cameras = results["cameras"]
+        write_data(staging / "hair.data", strands)
+        write_hair(staging / "hair.hair", strands)
+        write_ply(staging / "hair.ply", strands)
+        write_obj(staging / "hair.obj", strands)
+        write_mesh(staging / "shape.ply", results["clip"])
+        write_png(staging / "texture.png", results["synthesize"].color)
+        for view in capture.views:
+            preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.mesh,
+                                            width_px=STRAND_WIDTH_PX)
+            write_png(staging / f"preview_{view.name}.png", preview)
+        (staging / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+        names = sorted(p.name for p in staging.iterdir() if p.name != "report.json") + ["report.json"]
+        for name in names:
+            os.replace(staging / name, out_dir / name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def make_report(reconstruction: Reconstruction, capture, head, preset: str, total_seconds: float,
+                options: dict) -> dict:
+    """The ``report.json`` document."""
+    results = reconstruction.results
+    strands = reconstruction.strands
+    ious = strand_mask_ious(strands, results["segment"], results["cameras"], head.mesh)
+    return {
+        "format": "hairstudio-report",
+        "version": 1,
+        "hairstudio": __version__,
+        "preset": preset,
+        "options": options,
+        "total_seconds": round(total_seconds, 3),
+        "stages": {name: round(reconstruction.seconds.get(name, 0.0), 3) for name in STAGE_ORDER},
+        "strands": len(strands),
+        "points": int(strands.n_points),
+        "views": {name: {"iou": round(iou, 4)} for name, iou in ious.items()},
+        "retrieved_model": results["retrieve"].name,
+        "cameras_file": capture.path,
+    }
+
+
+def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None = None,
+                seed: int = 0, shape: str = "visual-hull", texture: str = "blend",
+                refine: bool = True, head_path=None, scalp_path=None,
+                on_event: Callable[[StageEvent], None] | None = None) -> dict:
+    """Reconstruct the hair of ``cameras_json`` into ``out_dir``; returns the report.
+
+    Raises
+    ------
+    InputError
+        For bad input; nothing is left in ``out_dir`` that looks complete.
+    """
+    started = time.perf_counter()
+    capture, head = load_inputs(cameras_json, head_path, scalp_path)
+    overrides = {"grow": {"seed": int(seed)}, "retrieve": {"method": shape},
+                 "synthesize": {"method": texture}, "refine": {"enabled": bool(refine)}}
+    if strands is not None:
+        if strands <= 0:
+            raise InputError(None, f"--strands must be positive (got {strands})")
+        overrides["grow"]["strand_count"] = int(strands)
+    pipeline = build_pipeline(capture, head, preset, overrides)
+    reconstruction = run_pipeline(pipeline, on_event)
+    options = {"strands": strands, "seed": seed, "shape": shape, "texture": texture, "refine": refine}
+    report = make_report(reconstruction, capture, head, preset, time.perf_counter() - started, options)
+    write_outputs(out_dir, reconstruction, capture, head, report)
+    return report

@@ -1,0 +1,438 @@
+"""Numba kernels of the software rasterizers.
+
+Triangles are scanned with integer edge functions on vertices snapped to a fixed-point grid
+(:data:`SUBPIXEL` steps per pixel), so the edge function of an edge shared by two triangles
+is exactly the negative in one of them.  Ties (a pixel centre exactly on an edge or vertex)
+are broken by one fixed rule, equivalent to moving every sample point by the same
+infinitesimal offset ``(-e, -e**2)``: each sample on a shared edge or vertex then belongs to
+exactly one triangle, which leaves no cracks, never covers a pixel twice, and is independent
+of the triangle's winding.  The same rule makes ray-parity voxelization exact for watertight
+meshes.
+
+Pixel ``(row y, column x)`` has its centre at ``(u, v) = (x, y)``.  Buffers are written in
+place; depth buffers keep the nearest value (strictly smaller wins, so the first primitive
+wins ties and the result is deterministic).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+#: Fixed-point steps per pixel of the triangle rasterizer.
+SUBPIXEL_BITS = 8
+SUBPIXEL = 1 << SUBPIXEL_BITS
+#: Vertices are clamped to this many pixels from the origin so integer products cannot overflow.
+MAX_PIXEL = float(1 << 20)
+
+
+def to_fixed(xy) -> tuple[np.ndarray, np.ndarray]:
+    """Snap pixel coordinates to the rasterizer's fixed-point grid.
+
+    Parameters
+    ----------
+    xy : (V, 2) float
+        ``(u, v)`` pixel coordinates.
+
+    Returns
+    -------
+    fixed : (V, 2) int64
+        ``round(xy * SUBPIXEL)``, clamped to ``+-MAX_PIXEL`` pixels.
+    valid : (V,) bool
+        False for vertices with a non-finite coordinate (their faces are skipped).
+    """
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    valid = np.isfinite(xy).all(axis=1)
+    clean = np.clip(np.where(np.isfinite(xy), xy, 0.0), -MAX_PIXEL, MAX_PIXEL)
+    return np.ascontiguousarray(np.round(clean * SUBPIXEL).astype(np.int64)), valid
+
+
+@njit(cache=True)
+def _owned(dx, dy):
+    # An edge owns the samples exactly on it when the (-e, -e**2) shift moves them inside.
+    return dy > 0 or (dy == 0 and dx < 0)
+
+
+@njit(cache=True)
+def _ceil_div(a, b):
+    return -((-a) // b)
+
+
+@njit(cache=True)
+def rasterize_triangles(xy, valid, z, faces, depth, face_id, bary):
+    """Z-buffer triangles, keeping the nearest face and its barycentric coordinates.
+
+    Parameters
+    ----------
+    xy : (V, 2) int64
+        Fixed-point pixel coordinates (:func:`to_fixed`).
+    valid : (V,) bool
+    z : (V,) float64
+        Depth of each vertex (any unit, smaller is nearer).
+    faces : (F, 3) int64
+    depth : (H, W) float64
+        Z-buffer, updated in place (start it at +inf).
+    face_id : (H, W) int32
+        Nearest face, updated in place (start it at -1).
+    bary : (H, W, 3) float32
+        Barycentric weights of the face's three corners (in ``faces`` order), in place.
+    """
+    height, width = depth.shape
+    step = SUBPIXEL
+    for f in range(faces.shape[0]):
+        i0, ib, ic = faces[f, 0], faces[f, 1], faces[f, 2]
+        if not (valid[i0] and valid[ib] and valid[ic]):
+            continue
+        ax, ay = xy[i0, 0], xy[i0, 1]
+        bx, by = xy[ib, 0], xy[ib, 1]
+        cx, cy = xy[ic, 0], xy[ic, 1]
+        area2 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        if area2 == 0:
+            continue
+        slot_b, slot_c = 1, 2
+        if area2 < 0:
+            # Make every triangle positive so the tie rule does not depend on winding.
+            bx, by, cx, cy = cx, cy, bx, by
+            ib, ic = ic, ib
+            slot_b, slot_c = 2, 1
+            area2 = -area2
+        x0 = max(_ceil_div(min(ax, bx, cx), step), 0)
+        x1 = min(max(ax, bx, cx) // step, width - 1)
+        y0 = max(_ceil_div(min(ay, by, cy), step), 0)
+        y1 = min(max(ay, by, cy) // step, height - 1)
+        if x0 > x1 or y0 > y1:
+            continue
+        bias_ab = 1 if _owned(bx - ax, by - ay) else 0
+        bias_bc = 1 if _owned(cx - bx, cy - by) else 0
+        bias_ca = 1 if _owned(ax - cx, ay - cy) else 0
+        inv_area = 1.0 / area2
+        za, zb, zc = z[i0], z[ib], z[ic]
+        for y in range(y0, y1 + 1):
+            py = y * step
+            px = x0 * step
+            e_ab = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+            e_bc = (cx - bx) * (py - by) - (cy - by) * (px - bx)
+            e_ca = (ax - cx) * (py - cy) - (ay - cy) * (px - cx)
+            for x in range(x0, x1 + 1):
+                if e_ab + bias_ab > 0 and e_bc + bias_bc > 0 and e_ca + bias_ca > 0:
+                    wa = e_bc * inv_area
+                    wb = e_ca * inv_area
+                    wc = 1.0 - wa - wb
+                    d = wa * za + wb * zb + wc * zc
+                    if d < depth[y, x]:
+                        depth[y, x] = d
+                        face_id[y, x] = f
+                        bary[y, x, 0] = wa
+                        bary[y, x, slot_b] = wb
+                        bary[y, x, slot_c] = wc
+                e_ab -= (by - ay) * step
+                e_bc -= (cy - by) * step
+                e_ca -= (ay - cy) * step
+
+
+@njit(cache=True)
+def triangle_crossings(xy, valid, z, faces, height, width, start, out):
+    """Count, or write, the depths where triangles cross each pixel's ray.
+
+    Run once with ``out`` empty to count crossings per pixel into ``start[1:]`` (``start`` is
+    (H*W + 1,) int64 zeros), turn the counts into offsets with a cumulative sum, then run
+    again with ``out`` of length ``start[-1]`` to write the depths of pixel ``p`` (row-major)
+    into ``out[start[p]:start[p + 1]]``.  The second run uses ``start`` as scratch and
+    restores it.
+
+    Parameters
+    ----------
+    xy, valid, z, faces
+        As for :func:`rasterize_triangles`.
+    height, width : int
+    start : (H*W + 1,) int64
+    out : (K,) float64
+    """
+    step = SUBPIXEL
+    write = out.shape[0] > 0
+    for f in range(faces.shape[0]):
+        i0, ib, ic = faces[f, 0], faces[f, 1], faces[f, 2]
+        if not (valid[i0] and valid[ib] and valid[ic]):
+            continue
+        ax, ay = xy[i0, 0], xy[i0, 1]
+        bx, by = xy[ib, 0], xy[ib, 1]
+        cx, cy = xy[ic, 0], xy[ic, 1]
+        area2 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        if area2 == 0:
+            continue
+        if area2 < 0:
+            bx, by, cx, cy = cx, cy, bx, by
+            ib, ic = ic, ib
+            area2 = -area2
+        x0 = max(_ceil_div(min(ax, bx, cx), step), 0)
+        x1 = min(max(ax, bx, cx) // step, width - 1)
+        y0 = max(_ceil_div(min(ay, by, cy), step), 0)
+        y1 = min(max(ay, by, cy) // step, height - 1)
+        if x0 > x1 or y0 > y1:
+            continue
+        bias_ab = 1 if _owned(bx - ax, by - ay) else 0
+        bias_bc = 1 if _owned(cx - bx, cy - by) else 0
+        bias_ca = 1 if _owned(ax - cx, ay - cy) else 0
+        inv_area = 1.0 / area2
+        za, zb, zc = z[i0], z[ib], z[ic]
+        for y in range(y0, y1 + 1):
+            py = y * step
+            px = x0 * step
+            e_ab = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+            e_bc = (cx - bx) * (py - by) - (cy - by) * (px - bx)
+            e_ca = (ax - cx) * (py - cy) - (ay - cy) * (px - cx)
+            for x in range(x0, x1 + 1):
+                if e_ab + bias_ab > 0 and e_bc + bias_bc > 0 and e_ca + bias_ca > 0:
+                    p = y * width + x
+                    if write:
+                        wa = e_bc * inv_area
+                        wb = e_ca * inv_area
+                        out[start[p]] = wa * za + wb * zb + (1.0 - wa - wb) * zc
+                        start[p] += 1
+                    else:
+                        start[p + 1] += 1
+                e_ab -= (by - ay) * step
+                e_bc -= (cy - by) * step
+                e_ca -= (ay - cy) * step
+    if write:
+        # Each start[p] now holds the end of pixel p: shift back to the offsets.
+        for p in range(height * width, 0, -1):
+            start[p] = start[p - 1]
+        start[0] = 0
+
+
+@njit(cache=True)
+def fill_between_crossings(start, crossings, inside):
+    """Mark the voxels between successive pairs of sorted ray crossings.
+
+    Voxel ``k`` of column ``p`` is inside when ``z[2m] <= k < z[2m + 1]`` for some pair of
+    its sorted crossings (voxel units); an unpaired last crossing (an open mesh) is ignored.
+
+    Parameters
+    ----------
+    start : (NX*NY + 1,) int64
+        Offsets of each column's crossings (see :func:`triangle_crossings`).
+    crossings : (K,) float64
+        Crossing depths, voxel units; each column's slice is sorted in place.
+    inside : (NX, NY, NZ) bool
+        Written in place.
+    """
+    nx, ny, nz = inside.shape
+    for p in range(nx * ny):
+        a, b = start[p], start[p + 1]
+        if b - a < 2:
+            continue
+        i, j = p // ny, p % ny
+        column = crossings[a:b]
+        # Insertion sort: columns hold a handful of crossings (and it compiles fast).
+        for m in range(1, b - a):
+            value = column[m]
+            n = m - 1
+            while n >= 0 and column[n] > value:
+                column[n + 1] = column[n]
+                n -= 1
+            column[n + 1] = value
+        for m in range(0, (b - a) // 2 * 2, 2):
+            k0 = max(int(np.ceil(column[m])), 0)
+            k1 = min(int(np.ceil(column[m + 1])), nz)
+            for k in range(k0, k1):
+                inside[i, j, k] = True
+
+
+@njit(cache=True)
+def project_points(points, P, direction):
+    """Project points with an orthographic camera matrix.
+
+    Parameters
+    ----------
+    points : (M, 3) float32 or float64, metres
+    P : (2, 4) float64
+        World to pixel matrix.
+    direction : (3,) float64
+        Unit view direction.
+
+    Returns
+    -------
+    uv : (M, 2) float64
+        Pixel coordinates.
+    z : (M,) float64
+        Depth along ``direction``, metres.
+    """
+    m = points.shape[0]
+    uv = np.empty((m, 2))
+    z = np.empty(m)
+    for i in range(m):
+        x, y, w = np.float64(points[i, 0]), np.float64(points[i, 1]), np.float64(points[i, 2])
+        uv[i, 0] = P[0, 0] * x + P[0, 1] * y + P[0, 2] * w + P[0, 3]
+        uv[i, 1] = P[1, 0] * x + P[1, 1] * y + P[1, 2] * w + P[1, 3]
+        z[i] = direction[0] * x + direction[1] * y + direction[2] * w
+    return uv, z
+
+
+@njit(cache=True)
+def _segment_bands(uv, segments, radius, height, width, band_height):
+    # First and last band each segment's capsule touches; last < first when it misses.
+    n = segments.shape[0]
+    first = np.zeros(n, np.int64)
+    last = np.full(n, -1, np.int64)
+    for s in range(n):
+        u0, v0 = uv[segments[s, 0], 0], uv[segments[s, 0], 1]
+        u1, v1 = uv[segments[s, 1], 0], uv[segments[s, 1], 1]
+        if not (np.isfinite(u0) and np.isfinite(v0) and np.isfinite(u1) and np.isfinite(v1)):
+            continue
+        if max(u0, u1) + radius < 0.0 or min(u0, u1) - radius > width - 1:
+            continue
+        lo = max(np.ceil(min(v0, v1) - radius), 0.0)
+        hi = min(np.floor(max(v0, v1) + radius), height - 1.0)
+        if lo <= hi:
+            first[s] = int(lo) // band_height
+            last[s] = int(hi) // band_height
+    return first, last
+
+
+@njit(cache=True)
+def bin_segments(uv, segments, radius, height, width, band_height):
+    """Group segments by the horizontal image bands their capsules touch.
+
+    Parameters
+    ----------
+    uv : (M, 2) float64
+        Pixel coordinates of the points.
+    segments : (S, 2) int64
+        Point index pairs.
+    radius : float
+        Half line width, pixels.
+    height, width, band_height : int
+
+    Returns
+    -------
+    band_start : (B + 1,) int64
+        Band ``b`` holds ``band_segments[band_start[b]:band_start[b + 1]]``.
+    band_segments : (K,) int64
+        Segment indices, ascending within each band.
+    """
+    n_bands = (height + band_height - 1) // band_height
+    first, last = _segment_bands(uv, segments, radius, height, width, band_height)
+    counts = np.zeros(n_bands + 1, np.int64)
+    for s in range(segments.shape[0]):
+        for b in range(first[s], last[s] + 1):
+            counts[b + 1] += 1
+    band_start = np.cumsum(counts)
+    cursor = band_start[:-1].copy()
+    band_segments = np.empty(band_start[-1], np.int64)
+    for s in range(segments.shape[0]):
+        for b in range(first[s], last[s] + 1):
+            band_segments[cursor[b]] = s
+            cursor[b] += 1
+    return band_start, band_segments
+
+
+@njit(parallel=True, cache=True)
+def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_segments,
+                       depth, segment_id, segment_t):
+    """Z-buffer line segments drawn as capsules of a given radius.
+
+    A pixel is covered by a segment when its centre lies within ``radius`` of it; its depth
+    is interpolated linearly at the nearest point of the segment.  Bands of rows run in
+    parallel; each pixel sees its band's segments in ascending order, so the result does not
+    depend on the thread count.
+
+    Parameters
+    ----------
+    uv : (M, 2) float64
+        Pixel coordinates of the points.
+    z : (M,) float64
+        Depth of the points.
+    segments : (S, 2) int64
+    radius : float
+        Pixels.
+    band_height : int
+    band_start, band_segments
+        From :func:`bin_segments`.
+    depth : (H, W) float32
+        Z-buffer, in place (start at +inf).
+    segment_id : (H, W) int32
+        Nearest segment, in place (start at -1).
+    segment_t : (H, W) float32
+        Position along the nearest segment in [0, 1] (0 at ``segments[s, 0]``), in place.
+    """
+    height, width = depth.shape
+    r2 = radius * radius
+    for band in prange(band_start.shape[0] - 1):
+        row0 = band * band_height
+        row1 = min(row0 + band_height, height) - 1
+        for q in range(band_start[band], band_start[band + 1]):
+            s = band_segments[q]
+            a, b = segments[s, 0], segments[s, 1]
+            u0, v0, z0 = uv[a, 0], uv[a, 1], z[a]
+            du, dv, dz = uv[b, 0] - u0, uv[b, 1] - v0, z[b] - z0
+            y0 = max(int(np.ceil(min(v0, v0 + dv) - radius)), row0)
+            y1 = min(int(np.floor(max(v0, v0 + dv) + radius)), row1)
+            x0 = max(int(np.ceil(min(u0, u0 + du) - radius)), 0)
+            x1 = min(int(np.floor(max(u0, u0 + du) + radius)), width - 1)
+            length2 = du * du + dv * dv
+            inv_length2 = 1.0 / length2 if length2 > 0.0 else 0.0
+            length = np.sqrt(length2)
+            # Per row, only columns within radius of the segment's line (the strip) and
+            # projecting within radius of its ends (the slab) can be covered.
+            steep = abs(dv) > 1e-6
+            shallow = abs(du) > 1e-6
+            du_per_dv = du / dv if steep else 0.0
+            inv_du = 1.0 / du if shallow else 0.0
+            strip = radius * length / abs(dv) + 1e-6 if steep else 0.0
+            slab_lo = -radius * length - 1e-6
+            slab_hi = length2 + radius * length + 1e-6
+            for y in range(y0, y1 + 1):
+                py = y - v0
+                xa, xb = x0, x1
+                if steep:
+                    centre = u0 + py * du_per_dv
+                    xa = max(xa, int(np.ceil(centre - strip)))
+                    xb = min(xb, int(np.floor(centre + strip)))
+                if shallow:
+                    ea = u0 + (slab_lo - py * dv) * inv_du
+                    eb = u0 + (slab_hi - py * dv) * inv_du
+                    xa = max(xa, int(np.ceil(min(ea, eb))))
+                    xb = min(xb, int(np.floor(max(ea, eb))))
+                for x in range(xa, xb + 1):
+                    px = x - u0
+                    t = (px * du + py * dv) * inv_length2
+                    t = min(max(t, 0.0), 1.0)
+                    ex = px - t * du
+                    ey = py - t * dv
+                    if ex * ex + ey * ey <= r2:
+                        d = np.float32(z0 + t * dz)
+                        if d < depth[y, x]:
+                            depth[y, x] = d
+                            segment_id[y, x] = s
+                            segment_t[y, x] = t
+
+
+@njit(cache=True)
+def segment_angles(uv, segments, segment_id, angle):
+    """Image angle of the segment under each pixel, ``atan2(-dv, du)`` folded into [0, pi).
+
+    Parameters
+    ----------
+    uv : (M, 2) float64
+        Pixel coordinates of the points.
+    segments : (S, 2) int64
+    segment_id : (H, W) int32
+        Segment under each pixel, -1 where empty (left untouched).
+    angle : (H, W) float32
+        Radians, written in place.
+    """
+    height, width = segment_id.shape
+    pi32 = np.float32(np.pi)
+    for y in range(height):
+        for x in range(width):
+            s = segment_id[y, x]
+            if s < 0:
+                continue
+            a, b = segments[s, 0], segments[s, 1]
+            value = np.arctan2(uv[a, 1] - uv[b, 1], uv[b, 0] - uv[a, 0])
+            if value < 0.0:
+                value += np.pi
+            folded = np.float32(value)
+            # Rounding can land on pi itself, the same direction as 0.
+            angle[y, x] = folded if folded < pi32 else np.float32(0.0)

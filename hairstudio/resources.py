@@ -1,0 +1,62 @@
+"""The project's own data in ``resources/``: the bundled sample, and how it is made."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+RESOURCES = Path(__file__).resolve().parent.parent / "resources"
+
+#: The bundled sample's hairstyle: shoulder-length, wavy, parted on the side.
+SAMPLE_STYLE = dict(length=0.2, parting="side", volume=0.014, wave_amplitude=0.004,
+                    wave_period=0.05, fringe=False)
+SAMPLE_SEED = 7
+SAMPLE_STRANDS = 6000
+SAMPLE_SIZE = 800
+SAMPLE_SCALE = 2000.0  # pixels per metre: the 800 px image spans 0.4 m
+SAMPLE_CENTRE = (0.0, -0.03, 0.0)
+HAIR_COLOUR = (92, 58, 34)
+BACKGROUND = (205, 210, 214)
+
+
+def sample_dir() -> Path:
+    """The folder of the bundled sample (``cameras.json``, photos, masks, ``truth.data``)."""
+    return RESOURCES / "sample"
+
+
+def make_sample(directory: Path, strand_count: int = SAMPLE_STRANDS, size: int = SAMPLE_SIZE) -> None:
+    """Build the four-view sample: a procedural hairstyle rendered by the project's renderer.
+
+    Writes ``front.png`` etc., ``*_mask.png``, ``cameras.json``, the ground-truth strands
+    ``truth.data`` and the style ``style.json``. Deterministic.
+    """
+    from hairstudio.core.camera import Camera, STANDARD_VIEWS
+    from hairstudio.database.procedural import HairStyle, grow_style
+    from hairstudio.eval.masks import STRAND_WIDTH_PX, visible_hair_mask
+    from hairstudio.head import HeadModel
+    from hairstudio.io.cameras_file import camera_entry, write_cameras
+    from hairstudio.io.images import write_png
+    from hairstudio.io.strand_formats import write_data
+    from hairstudio.render import render_strands_shaded
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    head = HeadModel.reference()
+    style = HairStyle(**SAMPLE_STYLE)
+    strands = grow_style(head, style, strand_count, seed=SAMPLE_SEED)
+    scale = SAMPLE_SCALE * size / SAMPLE_SIZE
+    entries = []
+    for name in STANDARD_VIEWS:
+        camera = Camera.standard(name, scale, SAMPLE_CENTRE, size, size)
+        photo = render_strands_shaded(strands, camera, head_mesh=head.mesh, background=BACKGROUND,
+                                      hair_color=HAIR_COLOUR, width_px=STRAND_WIDTH_PX,
+                                      seed=SAMPLE_SEED)
+        write_png(directory / f"{name}.png", photo)
+        write_png(directory / f"{name}_mask.png", visible_hair_mask(strands, camera, head.mesh))
+        entries.append(camera_entry(camera, f"{name}.png", f"{name}_mask.png"))
+    write_cameras(directory / "cameras.json", entries)
+    write_data(directory / "truth.data", strands)
+    (directory / "style.json").write_text(json.dumps(
+        {"style": dataclasses.asdict(style), "seed": SAMPLE_SEED, "strands": strand_count},
+        indent=2) + "\n", encoding="utf-8")

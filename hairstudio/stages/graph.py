@@ -1,0 +1,115 @@
+"""The reconstruction graph: which stage feeds which, and the presets' parameters."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+
+import numpy as np
+
+from hairstudio.core.pipeline import Pipeline
+from hairstudio.stages.cameras import Cameras, CamerasParams
+from hairstudio.stages.clip import Clip, ClipParams
+from hairstudio.stages.deform import Deform, DeformParams
+from hairstudio.stages.field import Field, FieldParams
+from hairstudio.stages.grow import Grow, GrowParams
+from hairstudio.stages.orient import Orient, OrientParams
+from hairstudio.stages.refine import Refine, RefineParams
+from hairstudio.stages.remesh import Remesh, RemeshParams
+from hairstudio.stages.retrieve import Retrieve, RetrieveParams
+from hairstudio.stages.segment import Segment, SegmentParams
+from hairstudio.stages.smooth import Smooth, SmoothParams
+from hairstudio.stages.synthesize import Synthesize, SynthesizeParams
+
+PRESETS = ("preview", "full")
+
+#: Node name -> (stage, bindings of its inputs to sources or nodes).
+GRAPH = {
+    "segment": (Segment(), {}),
+    "cameras": (Cameras(), {}),
+    "retrieve": (Retrieve(), {"masks": "segment"}),
+    "smooth": (Smooth(), {"model": "retrieve"}),
+    "deform": (Deform(), {"smoothed": "smooth", "masks": "segment"}),
+    "clip": (Clip(), {"deformed": "deform"}),
+    "remesh": (Remesh(), {"clipped": "clip"}),
+    "synthesize": (Synthesize(), {"surface": "remesh", "masks": "segment"}),
+    "orient": (Orient(), {"surface": "remesh", "masks": "segment"}),
+    "field": (Field(), {"deformed": "deform", "surface": "remesh", "directions": "orient"}),
+    "grow": (Grow(), {}),
+    "refine": (Refine(), {"strands": "grow"}),
+}
+STAGE_ORDER = tuple(GRAPH)
+
+
+def preset_params(preset: str) -> dict:
+    """Parameters of every node at a preset (``full``: the paper's sizes)."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r} (expected one of {', '.join(PRESETS)})")
+    full = preset == "full"
+    return {
+        "segment": SegmentParams(),
+        "cameras": CamerasParams(),
+        "retrieve": RetrieveParams(voxel_count=100 if full else 64),
+        "smooth": SmoothParams(resolution=100 if full else 64, sigma_fraction=0.015),
+        "deform": DeformParams(),
+        "clip": ClipParams(),
+        "remesh": RemeshParams(edge_length=0.004 if full else 0.007,
+                               texture_size=2048 if full else 512),
+        "synthesize": SynthesizeParams(),
+        "orient": OrientParams(),
+        "field": FieldParams(spacing=0.0025 if full else 0.005),
+        "grow": GrowParams(strand_count=30_000 if full else 3_000, step=0.0025 if full else 0.005),
+        "refine": RefineParams(),
+    }
+
+
+def capture_key(capture) -> str:
+    """Content key of a capture: its images, masks and cameras, hashed once at load."""
+    digest = hashlib.sha256()
+    for view in capture.views:
+        digest.update(view.name.encode())
+        digest.update(np.ascontiguousarray(view.camera.P).tobytes())
+        digest.update(np.ascontiguousarray(view.camera.direction).tobytes())
+        digest.update(np.ascontiguousarray(view.image).tobytes())
+        if view.hair_mask is not None:
+            digest.update(np.packbits(view.hair_mask).tobytes())
+    return digest.hexdigest()
+
+
+def head_key(head) -> str:
+    """Content key of a head model: its mesh and scalp."""
+    digest = hashlib.sha256()
+    for mesh in (head.mesh, head.scalp):
+        digest.update(np.ascontiguousarray(mesh.vertices).tobytes())
+        digest.update(np.ascontiguousarray(mesh.faces).tobytes())
+    return digest.hexdigest()
+
+
+def build_pipeline(capture, head, preset: str = "full", overrides: dict | None = None,
+                   pipeline: Pipeline | None = None) -> Pipeline:
+    """The whole reconstruction as a pipeline.
+
+    Parameters
+    ----------
+    capture : Capture
+    head : HeadModel
+    preset : str, default: "full"
+    overrides : dict of str to dict, optional
+        Per node, parameter fields to change from the preset, e.g.
+        ``{"grow": {"strand_count": 5000}}``.
+    pipeline : Pipeline, optional
+        Reuse this pipeline's cache (its nodes are replaced).
+
+    Returns
+    -------
+    Pipeline
+    """
+    params = preset_params(preset)
+    for node, changes in (overrides or {}).items():
+        params[node] = dataclasses.replace(params[node], **changes)
+    result = Pipeline(cache=pipeline.cache if pipeline is not None else None)
+    result.set_source("capture", capture, capture_key(capture))
+    result.set_source("head", head, head_key(head))
+    for name, (stage, bindings) in GRAPH.items():
+        result.add(name, stage, params[name], **bindings)
+    return result
