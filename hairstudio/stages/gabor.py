@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from numba import njit, prange
 
 ORIENTATIONS = 32
 KERNEL_SIZE = 17
 SIGMA_X, SIGMA_Y, WAVELENGTH = 1.8, 2.4, 4.0
+COHERENCE_SIGMA = 2.0  # pixels
 
 
 def _kernels(orientations: int) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -34,14 +36,38 @@ def difference_of_gaussians(gray: np.ndarray, fine: float = 0.8, coarse: float =
     return cv2.GaussianBlur(gray, (0, 0), fine) - cv2.GaussianBlur(gray, (0, 0), coarse)
 
 
-def _refine_peak(responses: np.ndarray, best: np.ndarray, step: float) -> np.ndarray:
-    """Sub-bin angle of the response peak by a parabola through its two neighbours."""
-    count = responses.shape[0]
-    at = lambda k: np.take_along_axis(responses, (k % count)[None], axis=0)[0]
-    before, peak, after = at(best - 1), at(best), at(best + 1)
-    curvature = before - 2 * peak + after
-    offset = np.where(curvature < -1e-12, 0.5 * (before - after) / np.where(curvature < -1e-12, curvature, -1.0), 0.0)
-    return np.mod((best + np.clip(offset, -0.5, 0.5)) * step, np.pi).astype(np.float32)
+@njit(cache=True, parallel=True)
+def _peaks(responses, angles, step):
+    """Per pixel: sub-bin angle of the strongest response, and the spread around it.
+
+    The angle is refined by a parabola through the peak and its two neighbours; the spread,
+    sqrt(mean(angular distance x (peak - response)^2)), is Chai et al.'s confidence.
+    """
+    count, height, width = responses.shape
+    angle = np.empty((height, width), np.float32)
+    spread = np.empty((height, width), np.float32)
+    for r in prange(height):
+        for c in range(width):
+            best = 0
+            for k in range(1, count):
+                if responses[k, r, c] > responses[best, r, c]:
+                    best = k
+            peak = responses[best, r, c]
+            before = responses[(best - 1) % count, r, c]
+            after = responses[(best + 1) % count, r, c]
+            curvature = before - 2.0 * peak + after
+            offset = 0.0
+            if curvature < -1e-12:
+                offset = min(0.5, max(-0.5, 0.5 * (before - after) / curvature))
+            value = ((best + offset) * step) % np.pi
+            angle[r, c] = value if value < np.pi - 1e-6 else 0.0
+            total = 0.0
+            for k in range(count):
+                separation = abs(angles[k] - angles[best])
+                separation = min(separation, np.pi - separation)
+                total += separation * (peak - responses[k, r, c]) ** 2
+            spread[r, c] = np.sqrt(total / count)
+    return angle, spread
 
 
 def orientation_field(image: np.ndarray, iterations: int = 2,
@@ -64,18 +90,20 @@ def orientation_field(image: np.ndarray, iterations: int = 2,
     gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY) if image.ndim == 3 else image
     signal = difference_of_gaussians(gray)
     angles, kernels = _kernels(orientations)
-    angle = confidence = None
+    angle = spread = peak = None
     for _ in range(max(1, iterations)):
         responses = np.stack([np.abs(cv2.filter2D(signal, cv2.CV_32F, k)) for k in kernels])
-        best = responses.argmax(axis=0)
-        best_response = np.take_along_axis(responses, best[None], axis=0)[0]
-        # Confidence: how sharply the response peaks (the spread around the maximum).
-        separation = np.abs(angles[:, None, None] - angles[best][None])
-        separation = np.minimum(separation, np.pi - separation)
-        spread = np.sqrt((separation * (best_response[None] - responses) ** 2).mean(axis=0))
-        angle = _refine_peak(responses, best, np.pi / orientations)
-        confidence = spread
-        signal = spread.astype(np.float32)
-    scale = np.percentile(confidence, 99) if confidence.any() else 1.0
-    confidence = np.clip(confidence / max(scale, 1e-12), 0.0, 1.0).astype(np.float32)
+        angle, spread = _peaks(responses, angles, np.pi / orientations)
+        peak = responses.max(axis=0)
+        signal = spread
+    # Confidence: how well the spread-weighted orientations agree over a small neighbourhood
+    # (1 along clean strands, low in noise, where the per-pixel peaks point anywhere),
+    # times a contrast term that trusts faint regions less.
+    weight = spread.astype(np.float32)
+    doubled_cos = cv2.GaussianBlur(weight * np.cos(2 * angle), (0, 0), COHERENCE_SIGMA)
+    doubled_sin = cv2.GaussianBlur(weight * np.sin(2 * angle), (0, 0), COHERENCE_SIGMA)
+    coherence = np.hypot(doubled_cos, doubled_sin) / (cv2.GaussianBlur(weight, (0, 0), COHERENCE_SIGMA) + 1e-12)
+    strong = np.percentile(peak, 99) if peak.any() else 1.0
+    contrast = np.clip(peak / max(0.1 * strong, 1e-12), 0.0, 1.0)
+    confidence = np.clip(coherence * contrast, 0.0, 1.0).astype(np.float32)
     return angle, confidence

@@ -87,6 +87,19 @@ def lift_to_tangent_plane(angle: np.ndarray, camera, normals: np.ndarray) -> np.
     return lifted / np.maximum(np.linalg.norm(lifted, axis=1, keepdims=True), 1e-9)
 
 
+def orientation_in_mask(image: np.ndarray, hair_mask: np.ndarray, iterations: int,
+                        margin: int = 24) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`orientation_field` over the hair mask's bounding box only (zero elsewhere)."""
+    rows, cols = np.nonzero(hair_mask)
+    top, bottom = max(0, rows.min() - margin), min(hair_mask.shape[0], rows.max() + margin + 1)
+    left, right = max(0, cols.min() - margin), min(hair_mask.shape[1], cols.max() + margin + 1)
+    angle = np.zeros(hair_mask.shape, dtype=np.float32)
+    confidence = np.zeros(hair_mask.shape, dtype=np.float32)
+    angle[top:bottom, left:right], confidence[top:bottom, left:right] = orientation_field(
+        image[top:bottom, left:right], iterations)
+    return angle, confidence
+
+
 def crown_of(head) -> np.ndarray:
     """(3,) the scalp's highest point, metres."""
     return head.scalp.vertices[np.argmax(head.scalp.vertices[:, 1])]
@@ -105,8 +118,8 @@ class Orient(Stage):
         view_angles, view_confidence = {}, {}
         for step, name in enumerate(masks):
             yield Progress(0.8 * step / len(masks), f"Gabor orientation of {name}")
-            view_angles[name], view_confidence[name] = orientation_field(
-                capture.view(name).image, params.gabor_iterations)
+            view_angles[name], view_confidence[name] = orientation_in_mask(
+                capture.view(name).image, masks[name], params.gabor_iterations)
         yield Progress(0.8, "lifting orientations onto the surface")
         positions = surface.positions[surface.valid].astype(np.float64)
         normals = surface.normals[surface.valid].astype(np.float64)
