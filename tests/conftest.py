@@ -1,13 +1,19 @@
-"""Shared fixtures: a small version of the bundled sample and one preview reconstruction."""
+"""Shared fixtures: the bundled sample, a small version of it, one preview reconstruction."""
 
 import pytest
 
 from hairstudio.cli import main
-from hairstudio.resources import make_sample
+from hairstudio.resources import make_sample, sample_dir
 
 SMALL_SIZE = 400
 SMALL_STRANDS = 2500
-PREVIEW_STRANDS = 1200
+PREVIEW_STRANDS = 3000  # the preview preset's default
+
+
+@pytest.fixture(scope="session")
+def preview_strands():
+    """Strand count of the shared preview reconstruction."""
+    return PREVIEW_STRANDS
 
 
 @pytest.fixture(scope="session")
@@ -19,10 +25,10 @@ def small_sample(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def preview_run(small_sample, tmp_path_factory):
-    """One headless reconstruction of the small sample through the command line."""
+def preview_run(tmp_path_factory):
+    """One headless reconstruction of the bundled sample (800x800) through the command line."""
     out = tmp_path_factory.mktemp("preview-run")
-    status = main(["reconstruct", str(small_sample / "cameras.json"), "-o", str(out),
-                   "--preset", "preview", "--strands", str(PREVIEW_STRANDS), "--seed", "3", "--quiet"])
+    status = main(["reconstruct", str(sample_dir() / "cameras.json"), "-o", str(out),
+                   "--preset", "preview", "--seed", "3", "--quiet"])
     assert status == 0
     return out

@@ -111,8 +111,7 @@ class Camera:
     @property
     def pixels_per_metre(self) -> float:
         """Mean scale of the two image axes, pixels per metre."""
-        return float(np.sqrt(abs(np.linalg.det(self.P[:, :2] @ self.P[:, :2].T
-                                                 + np.outer(self.P[:, 2], self.P[:, 2])))))
+        return float(np.linalg.norm(self.P[:, :3], axis=1).mean())
 
     def project(self, points) -> np.ndarray:
         """Project world points to pixels.

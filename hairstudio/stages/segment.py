@@ -76,9 +76,11 @@ def grabcut_hair(image: np.ndarray, probable_hair: np.ndarray, face: np.ndarray,
     -------
     (H, W) bool hair mask
     """
-    labels = np.full(image.shape[:2], cv2.GC_BGD, dtype=np.uint8)
-    margin = cv2.dilate(probable_hair.astype(np.uint8), np.ones((31, 31), np.uint8)).astype(bool)
-    labels[margin] = cv2.GC_PR_BGD
+    # Only the image's border is surely background: long hair reaches far below the scalp,
+    # so everything else is left for GrabCut's colour models to decide.
+    labels = np.full(image.shape[:2], cv2.GC_PR_BGD, dtype=np.uint8)
+    border = max(2, min(image.shape[:2]) // 100)
+    labels[:border], labels[-border:], labels[:, :border], labels[:, -border:] = (cv2.GC_BGD,) * 4
     labels[probable_hair] = cv2.GC_PR_FGD
     labels[face] = cv2.GC_PR_BGD
     labels[hair_strokes] = cv2.GC_FGD

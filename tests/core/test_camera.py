@@ -54,3 +54,7 @@ def test_image_offsets_to_world_moves_by_those_pixels():
     offset = np.array([[5.0, -7.0]])
     moved = point + camera.image_offsets_to_world(offset)
     assert np.allclose(camera.project(moved) - camera.project(point), offset)
+
+
+def test_pixels_per_metre_is_the_scale():
+    assert Camera.standard("left", 1234.0, (0, 0, 0)).pixels_per_metre == pytest.approx(1234.0)

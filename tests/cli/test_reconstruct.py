@@ -1,0 +1,152 @@
+"""The command line end to end at the preview preset, and its error paths."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hairstudio.cli import main
+from hairstudio.head import HeadModel
+from hairstudio.io.strand_formats import read_data, read_hair
+
+OUTPUTS = ["hair.data", "hair.hair", "hair.ply", "hair.obj", "shape.ply", "texture.png",
+           "report.json"] + [f"preview_{v}.png" for v in ("front", "back", "left", "right")]
+
+
+def test_reconstruct_writes_every_output(preview_run):
+    for name in OUTPUTS:
+        assert (preview_run / name).is_file(), name
+    assert not (preview_run / ".hairstudio-partial").exists()
+    assert not list(preview_run.glob("*.partial"))
+
+
+def test_report_has_the_contract_fields(preview_run, preview_strands):
+    report = json.loads((preview_run / "report.json").read_text())
+    assert report["strands"] == preview_strands
+    assert set(report["stages"]) >= {"segment", "cameras", "retrieve", "smooth", "deform", "clip",
+                                     "remesh", "synthesize", "orient", "field", "grow", "refine"}
+    assert report["total_seconds"] > 0 and report["retrieved_model"] == "visual-hull"
+    assert set(report["views"]) == {"front", "back", "left", "right"}
+    strands = read_data(preview_run / "hair.data")
+    assert report["points"] == strands.n_points
+
+
+def test_strands_match_every_mask(preview_run):
+    report = json.loads((preview_run / "report.json").read_text())
+    for name, view in report["views"].items():
+        assert view["iou"] >= 0.90, (name, view["iou"])
+
+
+def test_roots_on_the_scalp_and_no_point_inside_the_head(preview_run, preview_strands):
+    import igl
+
+    head = HeadModel.reference()
+    strands = read_data(preview_run / "hair.data")
+    assert len(strands) == preview_strands and (strands.counts >= 2).all()
+    roots = strands.roots.astype(np.float64)
+    squared, _, _ = igl.point_mesh_squared_distance(roots, head.scalp.vertices, head.scalp.faces)
+    assert np.sqrt(squared).max() <= 0.001
+    distance = head.signed_distance(strands.points.astype(np.float64), bound=0.01)
+    assert np.nanmin(distance) > -1e-4
+
+
+def test_formats_agree(preview_run):
+    data = read_data(preview_run / "hair.data")
+    hair = read_hair(preview_run / "hair.hair")
+    assert np.array_equal(data.points, hair.points) and np.array_equal(data.offsets, hair.offsets)
+    obj_records = [line for line in (preview_run / "hair.obj").read_text().splitlines()
+                   if line.startswith("l ")]
+    assert obj_records and all(len(line.split()) == 3 for line in obj_records)
+
+
+def test_same_seed_same_output_other_seed_other_output(small_sample, tmp_path):
+    args = ["reconstruct", str(small_sample / "cameras.json"), "--preset", "preview",
+            "--strands", "400", "--quiet"]
+    outputs = {}
+    for run, seed in (("first", "3"), ("again", "3"), ("other", "4")):
+        assert main(args + ["-o", str(tmp_path / run), "--seed", seed]) == 0
+        outputs[run] = (tmp_path / run / "hair.data").read_bytes()
+    assert outputs["first"] == outputs["again"]
+    assert outputs["first"] != outputs["other"]
+    first = json.loads((tmp_path / "first" / "report.json").read_text())
+    again = json.loads((tmp_path / "again" / "report.json").read_text())
+    assert first["views"] == again["views"]
+
+
+def test_export_head(tmp_path, capsys):
+    assert main(["export-head", str(tmp_path)]) == 0
+    from hairstudio.io.mesh_files import read_mesh
+
+    head, scalp = read_mesh(tmp_path / "head.obj"), read_mesh(tmp_path / "scalp.obj")
+    assert head.is_watertight() and 0 < scalp.n_faces < head.n_faces
+
+
+# --- bad input: one line naming the file, exit status 2, nothing that looks complete ------
+
+def copy_sample(source, target):
+    import shutil
+
+    shutil.copytree(source, target)
+    return target / "cameras.json"
+
+
+def run_bad(args, capsys):
+    status = main(args)
+    captured = capsys.readouterr()
+    return status, captured.err.strip()
+
+
+@pytest.mark.parametrize("breakage, expected", [
+    (lambda d: (d / "left.png").unlink(), "left.png"),
+    (lambda d: (d / "back_mask.png").write_bytes(b"garbage"), "back_mask.png"),
+    (lambda d: (d / "cameras.json").write_text("{"), "cameras.json"),
+])
+def test_bad_input_exits_2_with_one_line(small_sample, tmp_path, capsys, breakage, expected):
+    cameras = copy_sample(small_sample, tmp_path / "case")
+    breakage(tmp_path / "case")
+    out = tmp_path / "out"
+    status, err = run_bad(["reconstruct", str(cameras), "-o", str(out), "--preset", "preview",
+                           "--quiet"], capsys)
+    assert status == 2
+    assert len(err.splitlines()) == 1 and expected in err and "Traceback" not in err
+    assert not (out / "report.json").exists() and not (out / "hair.data").exists()
+
+
+def test_wrong_size_empty_mask_and_invalid_camera(small_sample, tmp_path, capsys):
+    from hairstudio.io.images import write_png
+
+    cameras = copy_sample(small_sample, tmp_path / "size")
+    write_png(tmp_path / "size" / "front.png", np.zeros((10, 10, 3), np.uint8))
+    status, err = run_bad(["reconstruct", str(cameras), "-o", str(tmp_path / "o1")], capsys)
+    assert status == 2 and "front.png" in err and "10x10" in err
+
+    cameras = copy_sample(small_sample, tmp_path / "empty")
+    write_png(tmp_path / "empty" / "right_mask.png", np.zeros((400, 400), bool))
+    status, err = run_bad(["reconstruct", str(cameras), "-o", str(tmp_path / "o2")], capsys)
+    assert status == 2 and "right_mask.png" in err and "empty" in err
+
+    cameras = copy_sample(small_sample, tmp_path / "camera")
+    document = json.loads(cameras.read_text())
+    document["views"][2]["direction"] = [0.0, 1.0, 0.0]
+    cameras.write_text(json.dumps(document))
+    status, err = run_bad(["reconstruct", str(cameras), "-o", str(tmp_path / "o3")], capsys)
+    assert status == 2 and "cameras.json" in err and "direction" in err
+
+
+def test_bad_strand_count(small_sample, tmp_path, capsys):
+    status, err = run_bad(["reconstruct", str(small_sample / "cameras.json"), "-o",
+                           str(tmp_path / "o"), "--strands", "0"], capsys)
+    assert status == 2 and "--strands" in err
+
+
+def test_failure_while_writing_leaves_no_complete_looking_output(small_sample, tmp_path, monkeypatch):
+    import hairstudio.reconstruction as reconstruction
+
+    def broken_writer(*args, **kwargs):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(reconstruction, "write_obj", broken_writer)
+    out = tmp_path / "out"
+    with pytest.raises(OSError):
+        reconstruction.reconstruct(small_sample / "cameras.json", out, preset="preview", strands=200)
+    assert list(out.iterdir()) == []
