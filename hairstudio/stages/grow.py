@@ -36,6 +36,11 @@ class GrowParams:
         Sharper turns between steps end a strand.
     head_margin : float, default: 0.0015
         Closest a point may come to the head, metres.
+    stiffness : float, default: 0.5
+        Weight of a strand's previous direction against the field's at each step.
+    inside_level : float, default: 0.35
+        Occupancy above which a point is in the hair volume (0.5 is the surface itself;
+        a little lower lets the outermost strands reach the silhouette).
     seed : int, default: 0
         Seed of the root sampling.
     """
@@ -46,6 +51,8 @@ class GrowParams:
     min_length: float = 0.008
     max_turn_degrees: float = 37.0
     head_margin: float = 0.0015
+    stiffness: float = 0.5
+    inside_level: float = 0.35
     seed: int = 0
 
 
@@ -77,7 +84,8 @@ def grow_strands(field, head, params: GrowParams):
         trace_strands(roots, normals, direction, occupancy, field.direction.origin,
                       field.direction.spacing, distance, head_distance.origin, head_distance.spacing,
                       params.step, max_steps, math.cos(math.radians(params.max_turn_degrees)),
-                      params.head_margin, out_points, out_counts)
+                      params.head_margin, params.stiffness, params.inside_level, out_points,
+                      out_counts)
         long_enough = np.flatnonzero((out_counts - 1) * params.step >= params.min_length)[:wanted]
         for s in long_enough:
             kept_points.append(out_points[s, :out_counts[s]])
@@ -90,7 +98,7 @@ def grow_strands(field, head, params: GrowParams):
 class Grow(Stage):
     """Strands traced from the scalp through the field."""
 
-    name, version = "grow", 1
+    name, version = "grow", 2
     inputs = ("field", "head")
     Params = GrowParams
 

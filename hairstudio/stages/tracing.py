@@ -71,7 +71,7 @@ def _gradient(values, origin, spacing, x, y, z, fill):
 @njit(cache=True, parallel=True)
 def trace_strands(roots, root_normals, direction, occupancy, field_origin, field_spacing,
                   head_distance, head_origin, head_spacing, step, max_steps, cos_max_turn,
-                  head_margin, out_points, out_counts):
+                  head_margin, stiffness, inside_level, out_points, out_counts):
     """Trace one strand per root; write its vertices and count.
 
     Parameters
@@ -88,6 +88,10 @@ def trace_strands(roots, root_normals, direction, occupancy, field_origin, field
         A turn sharper than this between steps ends the strand.
     head_margin : float, metres
         Points closer to the head than this are pushed out or end the strand.
+    stiffness : float
+        Weight of the previous step's direction in the next one (0: follow the field).
+    inside_level : float
+        Occupancy (trilinear) above which a point counts as inside the hair volume.
     out_points : (N, max_steps + 1, 3) float32
     out_counts : (N,) int64
     """
@@ -107,14 +111,18 @@ def trace_strands(roots, root_normals, direction, occupancy, field_origin, field
                 break
             dx, dy, dz = dx / norm, dy / norm, dz / norm
             # Near the root the scalp's normal leads: the strand leaves the scalp first.
-            if i < 2:
-                dx, dy, dz = dx + prev_x, dy + prev_y, dz + prev_z
+            # Further on, stiffness keeps a strand from following every wrinkle of the field.
+            weight = 1.0 if i < 2 else stiffness
+            if weight > 0:
+                dx, dy, dz = dx + weight * prev_x, dy + weight * prev_y, dz + weight * prev_z
                 norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+                if norm < 1e-6:
+                    break
                 dx, dy, dz = dx / norm, dy / norm, dz / norm
             if dx * prev_x + dy * prev_y + dz * prev_z < cos_max_turn:
                 break
             nx, ny, nz = px + step * dx, py + step * dy, pz + step * dz
-            if i >= 2 and _scalar(occupancy, field_origin, field_spacing, nx, ny, nz, 0.0) < 0.5:
+            if i >= 2 and _scalar(occupancy, field_origin, field_spacing, nx, ny, nz, 0.0) < inside_level:
                 # At the volume's boundary, slide along it rather than leave it.
                 gx, gy, gz = _gradient(occupancy, field_origin, field_spacing, px, py, pz, 0.0)
                 outward = -(dx * gx + dy * gy + dz * gz)
@@ -125,7 +133,7 @@ def trace_strands(roots, root_normals, direction, occupancy, field_origin, field
                         break
                     dx, dy, dz = dx / norm, dy / norm, dz / norm
                     nx, ny, nz = px + step * dx, py + step * dy, pz + step * dz
-                if _scalar(occupancy, field_origin, field_spacing, nx, ny, nz, 0.0) < 0.5:
+                if _scalar(occupancy, field_origin, field_spacing, nx, ny, nz, 0.0) < inside_level:
                     break
             if _scalar(head_distance, head_origin, head_spacing, nx, ny, nz, 1.0) < head_margin:
                 gx, gy, gz = _gradient(head_distance, head_origin, head_spacing, px, py, pz, 1.0)
