@@ -134,6 +134,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("hairstudio: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `hairstudio ... | head`: the reader left, nothing to say
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

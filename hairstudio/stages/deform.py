@@ -52,7 +52,7 @@ def contour_targets(mesh: TriangleMesh, normals: np.ndarray, hair_mask: np.ndarr
     -------
     vertex_index : (K,) int64
     target_pixels : (K, 2) float64
-        The nearest input-mask contour pixel of each silhouette vertex.
+        Where each silhouette vertex should project.
     """
     rendered = render_mesh_mask(mesh, camera)
     rendered_edge = rendered & ~ndimage.binary_erosion(rendered)
@@ -61,14 +61,22 @@ def contour_targets(mesh: TriangleMesh, normals: np.ndarray, hair_mask: np.ndarr
     mask_contour = (mask_u8 - cv2.erode(mask_u8, np.ones((3, 3), np.uint8))).astype(bool)
     if not mask_contour.any():
         return np.zeros(0, np.int64), np.zeros((0, 2))
+    # Each silhouette vertex moves by the offset from its nearest point of the rendered
+    # silhouette to that point's nearest point of the mask's contour: a shape that already
+    # fits does not move.
     distance, (rows, cols) = ndimage.distance_transform_edt(~mask_contour, return_indices=True)
+    _, (edge_rows, edge_cols) = ndimage.distance_transform_edt(~rendered_edge, return_indices=True)
     pixels = camera.project(mesh.vertices)
     u = np.clip(np.rint(pixels[:, 0]).astype(np.int64), 0, camera.width - 1)
     v = np.clip(np.rint(pixels[:, 1]).astype(np.int64), 0, camera.height - 1)
     grazing = np.abs(normals @ camera.direction) < grazing_cosine
-    candidate = grazing & near_edge[v, u] & (distance[v, u] <= max_snap_pixels)
+    candidate = grazing & near_edge[v, u]
     index = np.flatnonzero(candidate)
-    targets = np.stack([cols[v[index], u[index]], rows[v[index], u[index]]], axis=1).astype(np.float64)
+    edge_v, edge_u = edge_rows[v[index], u[index]], edge_cols[v[index], u[index]]
+    keep = distance[edge_v, edge_u] <= max_snap_pixels
+    index, edge_v, edge_u = index[keep], edge_v[keep], edge_u[keep]
+    offset = np.stack([cols[edge_v, edge_u] - edge_u, rows[edge_v, edge_u] - edge_v], axis=1)
+    targets = pixels[index] + offset
     return index, targets
 
 
@@ -170,7 +178,7 @@ def deform_to_masks(mesh: TriangleMesh, masks: dict, cameras: dict, params: Defo
 class Deform(Stage):
     """Mask-based deformation of G_MC -> G_DEF."""
 
-    name, version = "deform", 1
+    name, version = "deform", 2
     inputs = ("smoothed", "masks", "cameras")
     Params = DeformParams
 

@@ -98,7 +98,7 @@ def grow_strands(field, head, params: GrowParams):
 class Grow(Stage):
     """Strands traced from the scalp through the field."""
 
-    name, version = "grow", 2
+    name, version = "grow", 3
     inputs = ("field", "head")
     Params = GrowParams
 

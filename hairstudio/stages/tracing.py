@@ -119,10 +119,10 @@ def trace_strands(roots, root_normals, direction, occupancy, field_origin, field
                 if norm < 1e-6:
                     break
                 dx, dy, dz = dx / norm, dy / norm, dz / norm
-            if dx * prev_x + dy * prev_y + dz * prev_z < cos_max_turn:
-                break
             nx, ny, nz = px + step * dx, py + step * dy, pz + step * dz
-            if i >= 2 and _scalar(occupancy, field_origin, field_spacing, nx, ny, nz, 0.0) < inside_level:
+            # Right above the scalp the volume's edge is blurred by the head's voxels.
+            level = inside_level if i >= 2 else 0.5 * inside_level
+            if i >= 2 and _scalar(occupancy, field_origin, field_spacing, nx, ny, nz, 0.0) < level:
                 # At the volume's boundary, slide along it rather than leave it.
                 gx, gy, gz = _gradient(occupancy, field_origin, field_spacing, px, py, pz, 0.0)
                 outward = -(dx * gx + dy * gy + dz * gz)
@@ -133,9 +133,8 @@ def trace_strands(roots, root_normals, direction, occupancy, field_origin, field
                         break
                     dx, dy, dz = dx / norm, dy / norm, dz / norm
                     nx, ny, nz = px + step * dx, py + step * dy, pz + step * dz
-                if _scalar(occupancy, field_origin, field_spacing, nx, ny, nz, 0.0) < inside_level:
-                    break
             if _scalar(head_distance, head_origin, head_spacing, nx, ny, nz, 1.0) < head_margin:
+                # Near the head, slide over it rather than into it.
                 gx, gy, gz = _gradient(head_distance, head_origin, head_spacing, px, py, pz, 1.0)
                 inward = -(dx * gx + dy * gy + dz * gz)
                 if inward > 0:
@@ -145,8 +144,14 @@ def trace_strands(roots, root_normals, direction, occupancy, field_origin, field
                         break
                     dx, dy, dz = dx / norm, dy / norm, dz / norm
                     nx, ny, nz = px + step * dx, py + step * dy, pz + step * dz
-                if _scalar(head_distance, head_origin, head_spacing, nx, ny, nz, 1.0) < head_margin:
-                    break
+            # The step actually taken must pass every test: in the hair, off the head, and
+            # no sharper turn than allowed.
+            if _scalar(occupancy, field_origin, field_spacing, nx, ny, nz, 0.0) < level:
+                break
+            if _scalar(head_distance, head_origin, head_spacing, nx, ny, nz, 1.0) < head_margin:
+                break
+            if dx * prev_x + dy * prev_y + dz * prev_z < cos_max_turn:
+                break
             px, py, pz = nx, ny, nz
             prev_x, prev_y, prev_z = dx, dy, dz
             out_points[s, count, 0] = px

@@ -150,3 +150,22 @@ def test_failure_while_writing_leaves_no_complete_looking_output(small_sample, t
     with pytest.raises(OSError):
         reconstruction.reconstruct(small_sample / "cameras.json", out, preset="preview", strands=200)
     assert list(out.iterdir()) == []
+
+
+def test_a_users_head_and_scalp_are_read(tmp_path):
+    from hairstudio.reconstruction import load_inputs
+    from hairstudio.resources import sample_dir
+
+    assert main(["export-head", str(tmp_path)]) == 0
+    _, head = load_inputs(sample_dir() / "cameras.json", tmp_path / "head.obj", tmp_path / "scalp.obj")
+    reference = HeadModel.reference()
+    assert head.mesh.n_faces == reference.mesh.n_faces
+    assert np.allclose(head.scalp.face_areas().sum(), reference.scalp.face_areas().sum(), rtol=1e-4)
+
+
+def test_a_missing_user_head_is_a_clear_error(tmp_path, capsys):
+    from hairstudio.resources import sample_dir
+
+    status, err = run_bad(["reconstruct", str(sample_dir() / "cameras.json"), "-o", str(tmp_path / "o"),
+                           "--head", str(tmp_path / "nohead.obj")], capsys)
+    assert status == 2 and "nohead.obj" in err
