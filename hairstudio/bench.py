@@ -49,15 +49,17 @@ class RssSampler:
 def bench_preset(preset: str, out_dir: Path) -> dict:
     """Run the sample at ``preset``; returns seconds and peak RSS (bytes) per stage."""
     from hairstudio.cli import sample_cameras
-    from hairstudio.reconstruction import load_inputs, make_report, run_pipeline, write_outputs
+    from hairstudio.reconstruction import (load_database, load_inputs, make_report, run_pipeline,
+                                           write_outputs)
     from hairstudio.stages.graph import build_pipeline
 
     peaks: dict[str, int] = {}
     with RssSampler() as sampler:
         started = time.perf_counter()
         capture, head = load_inputs(sample_cameras())
+        database = load_database("database")
         load_seconds = time.perf_counter() - started
-        pipeline = build_pipeline(capture, head, preset)
+        pipeline = build_pipeline(capture, head, preset, database=database)
         current = {"node": None}
 
         def on_event(event):

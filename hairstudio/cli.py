@@ -1,4 +1,4 @@
-"""The command line: ``hairstudio reconstruct | demo | export-head | make-sample | bench``."""
+"""The command line: ``hairstudio reconstruct | demo | export-head | make-sample | bench | database``."""
 
 from __future__ import annotations
 
@@ -21,8 +21,9 @@ def _add_reconstruct_options(parser: argparse.ArgumentParser) -> None:
                         help="full: the paper's sizes; preview: the same pipeline, smaller")
     parser.add_argument("--strands", type=int, default=None, help="number of strands")
     parser.add_argument("--seed", type=int, default=0, help="random seed (same seed, same output)")
-    parser.add_argument("--shape", choices=("visual-hull",), default="visual-hull",
-                        help="rough hair shape (the database method arrives with issue 3)")
+    parser.add_argument("--shape", choices=("database", "visual-hull"), default="database",
+                        help="rough hair shape: the best hairstyle-database model fitted to the "
+                             "masks (paper Sec. 4.1), or the masks' visual hull")
     parser.add_argument("--texture", choices=("blend",), default="blend",
                         help="hair texture (patch-based synthesis arrives with issue 4)")
     parser.add_argument("--no-refine", action="store_true", help="skip strand detail refinement")
@@ -90,6 +91,80 @@ def _cmd_bench(args) -> int:
     return run_benchmark(args.presets, args.output)
 
 
+def _cmd_database_build(args) -> int:
+    from hairstudio.database.store import HairDatabase, procedural_path
+
+    database = HairDatabase.build(count=args.count, progress=not args.quiet)
+    procedural = sum(model.source == "procedural" for model in database)
+    print(f"built {procedural} procedural hair models ({len(database) - procedural} imported) "
+          f"in {procedural_path(database.folder, procedural)}")
+    return 0
+
+
+def _cmd_database_list(args) -> int:
+    from hairstudio.database.store import HairDatabase
+
+    database = HairDatabase.load(progress=not args.quiet)
+    for model in database:
+        print(f"{model.id}\t{len(model.strands)} strands\t{model.description}")
+    return 0
+
+
+def _cmd_database_import(args) -> int:
+    from hairstudio.database.imports import import_data_models
+    from hairstudio.database.store import imported_path
+
+    ids = import_data_models(args.directory, progress=not args.quiet)
+    print(f"imported {len(ids)} hair model{'s' if len(ids) != 1 else ''} into {imported_path()}: "
+          + ", ".join(ids))
+    return 0
+
+
+def _cmd_database_show(args) -> int:
+    from hairstudio.database.preview import render_model_sheet
+    from hairstudio.database.store import HairDatabase
+    from hairstudio.head import HeadModel
+    from hairstudio.io.images import write_png
+
+    model = HairDatabase.load(progress=not args.quiet)[args.id]
+    sheet = render_model_sheet(model.strands, HeadModel.reference().mesh, size=args.size,
+                               title=model.id)
+    out = Path(args.output)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        write_png(out, sheet)
+    except OSError as error:
+        raise InputError(out, f"cannot write the picture ({error.strerror or error})") from error
+    print(f"wrote {out} (front, back, left, right of {model.id}: {model.description})")
+    return 0
+
+
+def _add_database_command(commands) -> None:
+    database = commands.add_parser(
+        "database", help="the hair database retrieval searches (build, list, import, show)",
+        description="The hair database, cached in $HAIRSTUDIO_CACHE (default "
+                    "$XDG_CACHE_HOME/hairstudio or ~/.cache/hairstudio); "
+                    "$HAIRSTUDIO_DATABASE_COUNT sets its number of procedural models (160).")
+    actions = database.add_subparsers(dest="database_command", required=True)
+    build = actions.add_parser("build", help="grow the procedural models now and cache them")
+    build.add_argument("--count", type=int, default=None,
+                       help="procedural models (default $HAIRSTUDIO_DATABASE_COUNT or 160)")
+    build.set_defaults(func=_cmd_database_build)
+    listing = actions.add_parser("list", help="one line per model: id, strands, description")
+    listing.set_defaults(func=_cmd_database_list)
+    add = actions.add_parser("import", help="add every USC-HairSalon .data file of a folder "
+                                            "(world frame, metres)")
+    add.add_argument("directory")
+    add.set_defaults(func=_cmd_database_import)
+    show = actions.add_parser("show", help="draw a model from the four views into a PNG")
+    show.add_argument("id", help="a model id, e.g. proc-007 (see `hairstudio database list`)")
+    show.add_argument("-o", "--output", required=True, help="PNG file to write")
+    show.add_argument("--size", type=int, default=400, help="pixels of each view (default 400)")
+    show.set_defaults(func=_cmd_database_show)
+    for sub in (build, listing, add, show):
+        sub.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hairstudio",
                                      description="Strand-level 3D hair from two to four photos.")
@@ -119,6 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--presets", nargs="+", default=["full", "preview"], choices=("full", "preview"))
     bench.add_argument("-o", "--output", default="bench-out", help="folder for the runs' outputs")
     bench.set_defaults(func=_cmd_bench)
+
+    _add_database_command(commands)
     return parser
 
 

@@ -20,7 +20,9 @@ import numpy as np
 from hairstudio import __version__
 from hairstudio.core.errors import InputError
 from hairstudio.core.pipeline import StageEvent
-from hairstudio.eval.masks import STRAND_WIDTH_PX, strand_mask_ious
+from hairstudio.eval.masks import STRAND_WIDTH_PX, mask_iou, strand_mask_ious
+from hairstudio.render import render_mesh_mask
+from hairstudio.stages.deform import mesh_mask_with_head
 from hairstudio.head import HeadModel
 from hairstudio.io.cameras_file import read_cameras
 from hairstudio.io.images import write_png
@@ -58,6 +60,15 @@ def load_inputs(cameras_json, head_path=None, scalp_path=None):
     capture = read_cameras(cameras_json)
     head = HeadModel.load(head_path, scalp_path) if head_path else HeadModel.reference()
     return capture, head
+
+
+def load_database(shape: str):
+    """The hairstyle database when the shape method needs it (built on first use), else None."""
+    if shape != "database":
+        return None
+    from hairstudio.database import HairDatabase
+
+    return HairDatabase.load()
 
 
 def run_pipeline(pipeline, on_event: Callable[[StageEvent], None] | None = None,
@@ -128,7 +139,20 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
     """The ``report.json`` document."""
     results = reconstruction.results
     strands = reconstruction.strands
-    ious = strand_mask_ious(strands, results["segment"], results["cameras"], head.mesh)
+    masks, cameras = results["segment"], results["cameras"]
+    ious = strand_mask_ious(strands, masks, cameras, head.mesh)
+    model = results["retrieve"]
+    views = {}
+    for name, mask in masks.items():
+        # G_MC and G_DEF wrap the head: their silhouettes with the head's are compared
+        # with the hair mask's with the head's (what the deformation fits).
+        with_head = mask | render_mesh_mask(head.mesh, cameras[name])
+        views[name] = {
+            "iou": round(ious[name], 4),
+            "iou_retrieved": round(model.silhouette_iou.get(name, float("nan")), 4),
+            "iou_smoothed": round(mask_iou(mesh_mask_with_head(results["smooth"], cameras[name], head.mesh), with_head), 4),
+            "iou_deformed": round(mask_iou(mesh_mask_with_head(results["deform"], cameras[name], head.mesh), with_head), 4),
+        }
     return {
         "format": "hairstudio-report",
         "version": 1,
@@ -139,14 +163,15 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
         "stages": {name: round(reconstruction.seconds.get(name, 0.0), 3) for name in STAGE_ORDER},
         "strands": len(strands),
         "points": int(strands.n_points),
-        "views": {name: {"iou": round(iou, 4)} for name, iou in ious.items()},
-        "retrieved_model": results["retrieve"].name,
+        "views": views,
+        "retrieved_model": model.name,
+        "retrieval_top": [{"model": name, "distance": round(distance, 4)} for name, distance in model.ranking],
         "cameras_file": capture.path,
     }
 
 
 def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None = None,
-                seed: int = 0, shape: str = "visual-hull", texture: str = "blend",
+                seed: int = 0, shape: str = "database", texture: str = "blend",
                 refine: bool = True, head_path=None, scalp_path=None,
                 on_event: Callable[[StageEvent], None] | None = None) -> dict:
     """Reconstruct the hair of ``cameras_json`` into ``out_dir``; returns the report.
@@ -164,7 +189,7 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
         if strands <= 0:
             raise InputError(None, f"--strands must be positive (got {strands})")
         overrides["grow"]["strand_count"] = int(strands)
-    pipeline = build_pipeline(capture, head, preset, overrides)
+    pipeline = build_pipeline(capture, head, preset, overrides, database=load_database(shape))
     reconstruction = run_pipeline(pipeline, on_event)
     options = {"strands": strands, "seed": seed, "shape": shape, "texture": texture, "refine": refine}
     report = make_report(reconstruction, capture, head, preset, time.perf_counter() - started, options)

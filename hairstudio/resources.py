@@ -25,11 +25,13 @@ def sample_dir() -> Path:
     return RESOURCES / "sample"
 
 
-def make_sample(directory: Path, strand_count: int = SAMPLE_STRANDS, size: int = SAMPLE_SIZE) -> None:
-    """Build the four-view sample: a procedural hairstyle rendered by the project's renderer.
+def make_sample(directory: Path, strand_count: int = SAMPLE_STRANDS, size: int = SAMPLE_SIZE,
+                style=None, seed: int = SAMPLE_SEED) -> None:
+    """Build a four-view case: a procedural hairstyle rendered by the project's renderer.
 
     Writes ``front.png`` etc., ``*_mask.png``, ``cameras.json``, the ground-truth strands
-    ``truth.data`` and the style ``style.json``. Deterministic.
+    ``truth.data`` and the style ``style.json``. Deterministic. The defaults make the
+    bundled sample; ``style`` (a HairStyle) and ``seed`` make other cases.
     """
     from hairstudio.core.camera import Camera, STANDARD_VIEWS
     from hairstudio.database.procedural import HairStyle, grow_style
@@ -43,20 +45,20 @@ def make_sample(directory: Path, strand_count: int = SAMPLE_STRANDS, size: int =
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     head = HeadModel.reference()
-    style = HairStyle(**SAMPLE_STYLE)
-    strands = grow_style(head, style, strand_count, seed=SAMPLE_SEED)
+    style = HairStyle(**SAMPLE_STYLE) if style is None else style
+    strands = grow_style(head, style, strand_count, seed=seed)
     scale = SAMPLE_SCALE * size / SAMPLE_SIZE
     entries = []
     for name in STANDARD_VIEWS:
         camera = Camera.standard(name, scale, SAMPLE_CENTRE, size, size)
         photo = render_strands_shaded(strands, camera, head_mesh=head.mesh, background=BACKGROUND,
                                       hair_color=HAIR_COLOUR, width_px=STRAND_WIDTH_PX,
-                                      seed=SAMPLE_SEED)
+                                      seed=seed)
         write_png(directory / f"{name}.png", photo)
         write_png(directory / f"{name}_mask.png", visible_hair_mask(strands, camera, head.mesh))
         entries.append(camera_entry(camera, f"{name}.png", f"{name}_mask.png"))
     write_cameras(directory / "cameras.json", entries)
     write_data(directory / "truth.data", strands)
     (directory / "style.json").write_text(json.dumps(
-        {"style": dataclasses.asdict(style), "seed": SAMPLE_SEED, "strands": strand_count},
+        {"style": dataclasses.asdict(style), "seed": seed, "strands": strand_count},
         indent=2) + "\n", encoding="utf-8")

@@ -1,6 +1,17 @@
-"""Shared fixtures: the bundled sample, a small version of it, one preview reconstruction."""
+"""Shared fixtures: the bundled sample, a small version of it, one preview reconstruction.
+
+The whole session uses its own hairstyle database cache (a temporary folder) and a small
+database (the first 40 models of the full list), so tests never touch a user's cache and
+build in seconds.
+"""
+
+import os
+import tempfile
 
 import pytest
+
+os.environ["HAIRSTUDIO_CACHE"] = tempfile.mkdtemp(prefix="hairstudio-test-cache-")
+os.environ["HAIRSTUDIO_DATABASE_COUNT"] = "40"
 
 from hairstudio.cli import main
 from hairstudio.resources import make_sample, sample_dir

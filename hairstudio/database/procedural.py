@@ -2,8 +2,15 @@
 
 Each strand starts on the scalp, leaves it along the normal, is combed away from the
 parting (or back, or forward for a fringe), then falls under gravity while it slides over
-a shell around the head (its own layer of the hair's volume). Waves and curls are added as
-offsets across the strand's direction. Everything follows from the style and the seed.
+a shell around the head (its own layer of the hair's volume). Below the hang height it
+falls freely: it may flare out, sweep to one side, or drape behind or in front of where the
+shoulders would be. Waves and curls are added as offsets across the strand's direction,
+and a blunt cut may end the strands at one height. Everything follows from the style and
+the seed.
+
+Every knob added after the first version defaults to "off", and the generator skips its
+work entirely then (and draws its random numbers from a second stream), so the styles of
+the first version -- the bundled sample among them -- grow exactly as they did.
 """
 
 from __future__ import annotations
@@ -15,6 +22,22 @@ import numpy as np
 from hairstudio.core.strands import Strands
 
 PARTINGS = ("centre", "side", "none")
+DRAPES = ("free", "behind", "front")
+
+#: Bump when the generator's output for some style changes (the database rebuilds).
+GENERATOR_VERSION = 2
+
+# Where hanging hair starts to drape over the (unmodelled) shoulders, metres (world y), and
+# the height by which it has reached its side of them.
+_DRAPE_TOP = -0.09
+_DRAPE_FULL = -0.17
+# Draped hair lies at least this far behind / in front of the neck's axis, metres (world z).
+_DRAPE_BACK_Z = -0.095
+_DRAPE_FRONT_Z = 0.075
+# Side hair is steered out of this box in front of the ear (x beyond, y between, z above).
+_EAR_HALF_WIDTH = 0.055
+_EAR_Y = (-0.045, 0.035)
+_EAR_BACK_Z = -0.035
 
 
 @dataclass(frozen=True)
@@ -53,6 +76,29 @@ class HairStyle:
         Side hair is combed behind the ears rather than over them.
     hang_height : float, default: -0.02
         Below this height (metres) strands hang freely instead of lying on the head.
+    side_ratio : float, default: 1.0
+        Length multiplier of the strands on the sides, below the temples (short sides: < 1).
+    back_ratio : float, default: 1.0
+        Length multiplier of the strands at the back and the nape.
+    cut_height : float or None, default: None
+        A blunt cut: strands end where they first reach below this height (world y, metres).
+    fringe_sweep : float, default: 0.0
+        Sideways component of the fringe's comb (+: toward the subject's left).
+    stand : float, default: 0.0
+        How much strands keep pointing away from the scalp after leaving it (spiky, afro).
+    flare : float, default: 0.0
+        Horizontal outward drift of hanging hair per metre it falls (A-line, big hair).
+    sweep : float, default: 0.0
+        Sideways drift of hanging hair per metre it falls (+: the subject's left).
+    drape : str, default: "free"
+        Hanging hair below the chin: ``free`` (falls straight), ``behind`` (all of it behind
+        the shoulders, down the back) or ``front`` (the strands from the front half of the
+        head fall forward over the chest, the rest behind).
+    tuck_ears : bool, default: False
+        With ``behind_ears``, also steer side hair out of the region in front of the ear,
+        so the ears show.
+    frizz : float, default: 0.0
+        Random turn added to each step's heading (messy, flyaway hair), share of a step.
     """
 
     length: float = 0.22
@@ -70,6 +116,22 @@ class HairStyle:
     asymmetry: float = 0.0
     behind_ears: bool = True
     hang_height: float = -0.02
+    side_ratio: float = 1.0
+    back_ratio: float = 1.0
+    cut_height: float | None = None
+    fringe_sweep: float = 0.0
+    stand: float = 0.0
+    flare: float = 0.0
+    sweep: float = 0.0
+    drape: str = "free"
+    tuck_ears: bool = False
+    frizz: float = 0.0
+
+    def __post_init__(self):
+        if self.parting not in PARTINGS:
+            raise ValueError(f"parting must be one of {PARTINGS}, not {self.parting!r}")
+        if self.drape not in DRAPES:
+            raise ValueError(f"drape must be one of {DRAPES}, not {self.drape!r}")
 
 
 def _normalize(vectors: np.ndarray) -> np.ndarray:
@@ -78,6 +140,11 @@ def _normalize(vectors: np.ndarray) -> np.ndarray:
 
 def _tangential(vectors: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return vectors - (vectors * normals).sum(axis=1, keepdims=True) * normals
+
+
+def _fringe_roots(roots: np.ndarray, crown: np.ndarray) -> np.ndarray:
+    """(N,) bool: roots at the front of the head, above the forehead, that form a fringe."""
+    return (roots[:, 2] > crown[2] + 0.04) & (roots[:, 1] > crown[1] - 0.06)
 
 
 def comb_directions(roots: np.ndarray, normals: np.ndarray, style: HairStyle, crown: np.ndarray) -> np.ndarray:
@@ -97,13 +164,34 @@ def comb_directions(roots: np.ndarray, normals: np.ndarray, style: HairStyle, cr
     frontness = np.clip((roots[:, 2] - crown[2]) / 0.04, 0.0, 1.0)[:, None]
     comb = comb + 3.0 * frontness * np.array([0.0, 0.0, -1.0])
     if style.fringe:
-        front = (roots[:, 2] > crown[2] + 0.04) & (roots[:, 1] > crown[1] - 0.06)
-        comb[front] = [0.0, -0.5, 1.0]
+        comb[_fringe_roots(roots, crown)] = [style.fringe_sweep, -0.5, 1.0]
     if style.behind_ears:
         # Side hair heads backward so it passes behind the ears.
         low_side = (np.abs(x) > 0.05) & (roots[:, 1] < crown[1] - 0.05)
         comb[low_side] += np.array([0.0, 0.0, -0.6])
     return _normalize(_tangential(_normalize(comb), normals))
+
+
+def strand_lengths(roots: np.ndarray, crown: np.ndarray, style: HairStyle, step: float,
+                   rng: np.random.Generator) -> np.ndarray:
+    """(N,) float64 target length of the strand at each root, metres."""
+    count = len(roots)
+    lengths = style.length * (1 + style.length_jitter * rng.standard_normal(count))
+    lengths *= 1 + style.asymmetry * np.clip(roots[:, 0] / 0.08, -1, 1)
+    if style.side_ratio != 1.0:
+        # Below the temples and away from the midline: the sides.
+        side = (np.clip((np.abs(roots[:, 0]) - 0.035) / 0.025, 0, 1)
+                * np.clip((crown[1] - 0.035 - roots[:, 1]) / 0.03, 0, 1))
+        lengths *= 1 + (style.side_ratio - 1) * side
+    if style.back_ratio != 1.0:
+        back = (np.clip((crown[2] - 0.01 - roots[:, 2]) / 0.04, 0, 1)
+                * np.clip((crown[1] - 0.04 - roots[:, 1]) / 0.04, 0, 1))
+        lengths *= 1 + (style.back_ratio - 1) * back
+    if style.fringe:
+        front = _fringe_roots(roots, crown)
+        lengths[front] = np.minimum(lengths[front], style.fringe_length
+                                    * (1 + 0.1 * rng.standard_normal(front.sum())))
+    return np.clip(lengths, 2 * step, None)
 
 
 def grow_style(head, style: HairStyle, strand_count: int = 6000, step: float = 0.005,
@@ -122,20 +210,35 @@ def grow_style(head, style: HairStyle, strand_count: int = 6000, step: float = 0
     Returns
     -------
     Strands
-        Root to tip, roots on the scalp, no vertex inside the head.
+        Root to tip, roots on the scalp, points (M, 3) float32 in metres. Vertices are kept
+        out of the head on its 2 mm distance grid, so a rare one may dip a fraction of a
+        millimetre into the skin (:func:`hairstudio.database.model.keep_off_head` fixes
+        those exactly).
+
+    Notes
+    -----
+    The steering zones (ears, shoulders) are placed for the reference head's proportions.
     """
     rng = np.random.default_rng(seed)
+    # The knobs added after the first version draw from their own stream.
+    extra_rng = np.random.default_rng([seed, 2017])
     distance = head.signed_distance_volume()
     roots, faces = head.scalp.sample_surface(strand_count, rng)
     normals = head.scalp.face_normals()[faces]
     crown = head.scalp.vertices[np.argmax(head.scalp.vertices[:, 1])]
-    lengths = style.length * (1 + style.length_jitter * rng.standard_normal(strand_count))
-    lengths *= 1 + style.asymmetry * np.clip(roots[:, 0] / 0.08, -1, 1)
-    if style.fringe:
-        front = (roots[:, 2] > crown[2] + 0.04) & (roots[:, 1] > crown[1] - 0.06)
-        lengths[front] = np.minimum(lengths[front], style.fringe_length
-                                    * (1 + 0.1 * rng.standard_normal(front.sum())))
-    lengths = np.clip(lengths, 2 * step, None)
+    lengths = strand_lengths(roots, crown, style, step, rng)
+    path = _grow_paths(distance, roots, normals, crown, lengths, style, step, rng, extra_rng)
+    counts = np.minimum(np.ceil(lengths / step).astype(int) + 1, len(path))
+    if style.cut_height is not None:
+        counts = _blunt_cut(path, counts, style.cut_height, extra_rng)
+    phases = rng.random(strand_count) * 2 * np.pi if style.wave_amplitude > 0 else None
+    return _strands_from_paths(path, counts, style, phases, distance)
+
+
+def _grow_paths(distance, roots, normals, crown, lengths, style: HairStyle, step: float,
+                rng, extra_rng) -> np.ndarray:
+    """(S + 1, N, 3) float64 vertices of every strand grown to the longest length, metres."""
+    strand_count = len(roots)
     layer = style.lift + style.volume * rng.random(strand_count) ** 0.7
     steps = int(np.ceil(lengths.max() / step))
     position = roots.copy()
@@ -144,37 +247,99 @@ def grow_style(head, style: HairStyle, strand_count: int = 6000, step: float = 0
     path = np.empty((steps + 1, strand_count, 3))
     path[0] = position
     down = np.array([0.0, -1.0, 0.0])
+    drape_z = _drape_targets(roots, crown, style, extra_rng)
     for i in range(1, steps + 1):
         arc = i * step
-        outward = _gradient(distance, position)
+        outward = distance_gradient(distance, position)
         # Leave the scalp along its normal, follow the comb, then gravity takes over.
         leaving = max(0.0, 1.0 - arc / 0.012)
         target = (leaving * outward + (1 - leaving) * comb
                   + style.gravity * min(1.0, arc / 0.05) * down)
+        if style.stand:
+            target = target + style.stand * outward
         heading = _normalize(0.6 * heading + 0.4 * _normalize(target))
+        if style.frizz:
+            heading = _normalize(heading + style.frizz * extra_rng.standard_normal(heading.shape))
         previous = position
         position = position + step * heading
+        shift = None
+        if style.flare or style.sweep or drape_z is not None or style.tuck_ears:
+            shift = _steering_shift(position, previous, style, drape_z, step)
+            position = position + shift
         # Each strand keeps to its own layer of the shell while it lies on the head (it
         # clings), and below the hang height it falls freely, only kept out of the head.
         new_distance = distance.sample(position, fill=1.0)
         correction = np.minimum(layer, arc) - new_distance
         clinging = position[:, 1] > style.hang_height
         correction = np.where(clinging, np.clip(correction, -step, step), np.clip(correction, 0.0, None))
-        position = position + correction[:, None] * _gradient(distance, position)
-        heading = _normalize(position - previous)
+        position = position + correction[:, None] * distance_gradient(distance, position)
+        moved = position - previous
+        if shift is not None:
+            # Steering moves the strand but does not turn it: no drift builds on itself.
+            moved = moved - shift
+        heading = _normalize(moved)
         path[i] = position
         comb = _normalize(0.9 * comb + 0.1 * heading)
-    polylines = []
-    counts = np.minimum(np.ceil(lengths / step).astype(int) + 1, steps + 1)
-    for s in range(strand_count):
-        polyline = path[:counts[s], s]
-        if style.wave_amplitude > 0:
-            polyline = _add_waves(polyline, style, rng.random() * 2 * np.pi, distance)
-        polylines.append(polyline)
-    return Strands.from_list(polylines)
+    return path
 
 
-def _gradient(distance, points: np.ndarray, h: float | None = None) -> np.ndarray:
+def _drape_targets(roots, crown, style: HairStyle, rng) -> np.ndarray | None:
+    """(N,) float64 depth (world z, metres) each strand drapes to, or None for ``free``."""
+    if style.drape == "free":
+        return None
+    # Each strand its own depth, so the draped hair is a layer, not a sheet.
+    behind = _DRAPE_BACK_Z - 0.03 * rng.random(len(roots))
+    if style.drape == "behind":
+        return behind
+    in_front = _DRAPE_FRONT_Z + 0.03 * rng.random(len(roots))
+    # The front half of the head (ahead of the ears), away from the midline.
+    forward = (roots[:, 2] > crown[2] + 0.005) & (np.abs(roots[:, 0]) > 0.02)
+    return np.where(forward, in_front, behind)
+
+
+def _steering_shift(position, previous, style: HairStyle, drape_z, step: float) -> np.ndarray:
+    """(N, 3) this step's displacement by flare, sweep, drape and ear tuck, metres."""
+    shift = np.zeros_like(position)
+    fall = np.clip(previous[:, 1] - position[:, 1], 0.0, None)
+    hanging = position[:, 1] < style.hang_height
+    if style.flare:
+        radial = _normalize(position[:, [0, 2]] - np.array([0.0, -0.01]))
+        shift[:, [0, 2]] += (style.flare * fall * hanging)[:, None] * radial
+    if style.sweep:
+        shift[:, 0] += style.sweep * fall * hanging
+    if drape_z is not None:
+        # Reach the drape depth between the chin and the shoulders, at most 0.8 step a step.
+        strength = np.clip((_DRAPE_TOP - position[:, 1]) / (_DRAPE_TOP - _DRAPE_FULL), 0.0, 1.0)
+        wanted = strength * (drape_z - position[:, 2])
+        shift[:, 2] += np.clip(wanted, -0.8 * step, 0.8 * step) * hanging
+    if style.tuck_ears and style.behind_ears:
+        in_front_of_ear = ((np.abs(position[:, 0]) > _EAR_HALF_WIDTH)
+                           & (position[:, 1] > _EAR_Y[0]) & (position[:, 1] < _EAR_Y[1])
+                           & (position[:, 2] > _EAR_BACK_Z))
+        shift[:, 2] -= 0.8 * step * in_front_of_ear
+    return shift
+
+
+def _blunt_cut(path: np.ndarray, counts: np.ndarray, cut_height: float, rng) -> np.ndarray:
+    """(N,) int vertex counts after cutting every strand where it first goes below the cut."""
+    cut = cut_height + 0.004 * rng.standard_normal(path.shape[1])
+    below = path[:, :, 1] < cut[None, :]
+    first_below = np.where(below.any(axis=0), below.argmax(axis=0), len(path))
+    return np.clip(np.minimum(counts, first_below), 3, None)
+
+
+def _strands_from_paths(path, counts, style: HairStyle, phases, distance) -> Strands:
+    """The first ``counts[s]`` vertices of each path column as strands, waved when asked."""
+    valid = np.arange(len(path))[:, None] < counts[None, :]
+    # Strand after strand: the columns of the (vertex, strand) grid in turn.
+    points = path.transpose(1, 0, 2)[valid.T]
+    offsets = np.concatenate([[0], np.cumsum(counts)])
+    if style.wave_amplitude > 0:
+        points = _add_waves(path, counts, valid, points, style, phases, distance)
+    return Strands(points, offsets)
+
+
+def distance_gradient(distance, points: np.ndarray, h: float | None = None) -> np.ndarray:
     """(N, 3) unit gradient of a signed-distance Volume at points (outward from the head)."""
     h = distance.spacing if h is None else h
     offsets = np.eye(3) * h
@@ -183,20 +348,33 @@ def _gradient(distance, points: np.ndarray, h: float | None = None) -> np.ndarra
     return _normalize(gradient)
 
 
-def _add_waves(polyline: np.ndarray, style: HairStyle, phase: float, distance) -> np.ndarray:
-    """Waves (or curls) across the strand, growing in from zero at the root."""
-    tangent = np.gradient(polyline, axis=0)
-    tangent = _normalize(tangent)
-    outward = _gradient(distance, polyline)
+def _add_waves(path, counts, valid, points, style: HairStyle, phases, distance) -> np.ndarray:
+    """(M, 3) strand vertices with waves (or curls) across them, growing in from zero at the root.
+
+    Computed for all strands at once on the (vertex, strand) grid, with the same arithmetic
+    as a per-strand ``np.gradient`` / ``np.cumsum`` so results do not depend on batching.
+    """
+    tangent = np.empty_like(path)
+    tangent[1:-1] = (path[2:] - path[:-2]) / 2.0
+    tangent[0] = path[1] - path[0]
+    columns = np.arange(path.shape[1])
+    last = counts - 1
+    # A strand's last vertex takes the one-sided difference, as np.gradient does at an end.
+    tangent[last, columns] = path[last, columns] - path[last - 1, columns]
+    tangent = _normalize(tangent.transpose(1, 0, 2)[valid.T])
+    outward = distance_gradient(distance, points)
     side = _normalize(np.cross(tangent, outward))
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(polyline, axis=0), axis=1))])
+    segment = np.linalg.norm(np.diff(path, axis=0), axis=2)
+    arc_grid = np.concatenate([np.zeros((1, path.shape[1])), np.cumsum(segment, axis=0)])
+    arc = arc_grid.T[valid.T]
+    phase = np.repeat(phases, counts)
     ramp = np.clip(arc / 0.04, 0.0, 1.0)
     angle = 2 * np.pi * arc / style.wave_period + phase
     offset = style.wave_amplitude * ramp[:, None] * np.sin(angle)[:, None] * side
     if style.curl:
         offset += style.wave_amplitude * ramp[:, None] * np.cos(angle)[:, None] * outward
-    waved = polyline + offset
+    waved = points + offset
     # Curls may not dip into the head.
     inside = distance.sample(waved, fill=1.0) < 0.002
-    waved[inside] = polyline[inside]
+    waved[inside] = points[inside]
     return waved

@@ -65,3 +65,4 @@ def strand_mask_ious(strands, masks: dict, cameras: dict, head_mesh=None) -> dic
     """
     return {name: mask_iou(visible_hair_mask(strands, cameras[name], head_mesh), mask)
             for name, mask in masks.items()}
+

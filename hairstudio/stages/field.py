@@ -18,7 +18,8 @@ from scipy.sparse.linalg import cg
 
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.volume import Volume
-from hairstudio.render import voxelize_mesh
+from hairstudio.render import render_mesh_depth, voxelize_mesh
+from hairstudio.stages.visual_hull import carve
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,8 @@ class FieldParams:
         Texels below this confidence constrain nothing.
     solver_iterations : int, default: 300
         Conjugate-gradient iterations.
+    grow_voxels : int, default: 2
+        Voxels by which G_DEF's inside is grown before the masks carve the hair volume.
     """
 
     spacing: float = 0.0025
@@ -44,6 +47,7 @@ class FieldParams:
     scalp_weight: float = 0.5
     min_confidence: float = 0.05
     solver_iterations: int = 300
+    grow_voxels: int = 2
 
 
 @dataclass(eq=False)
@@ -127,14 +131,27 @@ def solve_direction_field(domain: np.ndarray, targets: np.ndarray, weights: np.n
     return np.where(length > 1e-9, result / np.maximum(length, 1e-9), 0.0).astype(np.float32)
 
 
-def build_field(deformed, surface, directions, head, params: FieldParams):
-    """The direction field (a generator returning a DirectionField)."""
+def build_field(deformed, surface, directions, head, masks, cameras, params: FieldParams):
+    """The direction field (a generator returning a DirectionField).
+
+    The hair volume is the inside of G_DEF, outside the head, where every view allows hair
+    (its mask, or hidden behind the head): the paper's mask constraint on strands (Sec. 4.5)
+    holds for any strand that stays in this volume.
+    """
     lower, upper = deformed.bounds()
     grid = Volume.around(lower, upper, params.spacing, margin=3)
     yield Progress(0.05, "voxelizing the hair volume")
     inside = voxelize_mesh(deformed, grid.origin, grid.spacing, grid.shape)
-    head_distance = head.signed_distance_volume().sample(grid.grid_points(), fill=1.0).reshape(grid.shape)
+    # A voxel or two beyond G_DEF: thin hair lying on the head (a few millimetres at the
+    # hairline) would otherwise fall between voxel centres; the masks bound it below.
+    inside = ndimage.binary_dilation(inside, iterations=params.grow_voxels)
+    grid_points = grid.grid_points()
+    head_distance = head.signed_distance_volume().sample(grid_points, fill=1.0).reshape(grid.shape)
     hair = inside & (head_distance > 0)
+    candidates = np.flatnonzero(hair)
+    head_depths = {name: render_mesh_depth(head.mesh, cameras[name]) for name in masks}
+    allowed = carve(grid_points[candidates], masks, cameras, head_depths)
+    hair.reshape(-1)[candidates[~allowed]] = False
     domain = ndimage.binary_dilation(hair, iterations=2) & (head_distance > -params.spacing)
 
     yield Progress(0.2, "gathering constraints")
@@ -170,11 +187,11 @@ def build_field(deformed, surface, directions, head, params: FieldParams):
 class Field(Stage):
     """3D direction field from the direction texture."""
 
-    name, version = "field", 1
-    inputs = ("deformed", "surface", "directions", "head")
+    name, version = "field", 3
+    inputs = ("deformed", "surface", "directions", "head", "masks", "cameras")
     Params = FieldParams
 
     def run(self, inputs, params: FieldParams):
         field = yield from build_field(inputs["deformed"], inputs["surface"], inputs["directions"],
-                                       inputs["head"], params)
+                                       inputs["head"], inputs["masks"], inputs["cameras"], params)
         return field

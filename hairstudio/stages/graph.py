@@ -30,11 +30,12 @@ GRAPH = {
     "retrieve": (Retrieve(), {"masks": "segment"}),
     "smooth": (Smooth(), {"model": "retrieve"}),
     "deform": (Deform(), {"smoothed": "smooth", "masks": "segment"}),
-    "clip": (Clip(), {"deformed": "deform"}),
+    "clip": (Clip(), {"deformed": "deform", "masks": "segment"}),
     "remesh": (Remesh(), {"clipped": "clip"}),
     "synthesize": (Synthesize(), {"surface": "remesh", "masks": "segment"}),
     "orient": (Orient(), {"surface": "remesh", "masks": "segment"}),
-    "field": (Field(), {"deformed": "deform", "surface": "remesh", "directions": "orient"}),
+    "field": (Field(), {"deformed": "deform", "surface": "remesh", "directions": "orient",
+                        "masks": "segment"}),
     "grow": (Grow(), {}),
     "refine": (Refine(), {"strands": "grow"}),
 }
@@ -49,7 +50,7 @@ def preset_params(preset: str) -> dict:
     return {
         "segment": SegmentParams(),
         "cameras": CamerasParams(),
-        "retrieve": RetrieveParams(voxel_count=100 if full else 64),
+        "retrieve": RetrieveParams(resolution=256 if full else 160, voxel_count=100 if full else 64),
         "smooth": SmoothParams(resolution=100 if full else 64, sigma_fraction=0.015),
         "deform": DeformParams(),
         "clip": ClipParams(),
@@ -57,8 +58,8 @@ def preset_params(preset: str) -> dict:
                                texture_size=2048 if full else 512),
         "synthesize": SynthesizeParams(),
         "orient": OrientParams(),
-        "field": FieldParams(spacing=0.0025 if full else 0.005),
-        "grow": GrowParams(strand_count=30_000 if full else 3_000, step=0.0025 if full else 0.005),
+        "field": FieldParams(spacing=0.0025 if full else 0.004),
+        "grow": GrowParams(strand_count=30_000 if full else 3_000, step=0.0025 if full else 0.004),
         "refine": RefineParams(),
     }
 
@@ -85,8 +86,21 @@ def head_key(head) -> str:
     return digest.hexdigest()
 
 
+def database_key(database) -> str:
+    """Content key of a hairstyle database (its models' ids and volumes), or of none."""
+    if database is None:
+        return "no-database"
+    digest = hashlib.sha256()
+    points, offsets, spacing = database.surface_voxels()
+    digest.update("\n".join(model.id for model in database.models).encode())
+    digest.update(np.ascontiguousarray(points).tobytes())
+    digest.update(np.ascontiguousarray(offsets).tobytes())
+    digest.update(repr(float(spacing)).encode())
+    return digest.hexdigest()
+
+
 def build_pipeline(capture, head, preset: str = "full", overrides: dict | None = None,
-                   pipeline: Pipeline | None = None) -> Pipeline:
+                   pipeline: Pipeline | None = None, database=None) -> Pipeline:
     """The whole reconstruction as a pipeline.
 
     Parameters
@@ -99,6 +113,8 @@ def build_pipeline(capture, head, preset: str = "full", overrides: dict | None =
         ``{"grow": {"strand_count": 5000}}``.
     pipeline : Pipeline, optional
         Reuse this pipeline's cache (its nodes are replaced).
+    database : HairDatabase, optional
+        Needed by the ``database`` shape method.
 
     Returns
     -------
@@ -110,6 +126,7 @@ def build_pipeline(capture, head, preset: str = "full", overrides: dict | None =
     result = Pipeline(cache=pipeline.cache if pipeline is not None else None)
     result.set_source("capture", capture, capture_key(capture))
     result.set_source("head", head, head_key(head))
+    result.set_source("database", database, database_key(database))
     for name, (stage, bindings) in GRAPH.items():
         result.add(name, stage, params[name], **bindings)
     return result

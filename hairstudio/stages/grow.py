@@ -12,7 +12,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import igl
 import numpy as np
+from scipy import ndimage
 
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.strands import Strands
@@ -41,6 +43,9 @@ class GrowParams:
     inside_level : float, default: 0.35
         Occupancy above which a point is in the hair volume (0.5 is the surface itself;
         a little lower lets the outermost strands reach the silhouette).
+    fill_fraction : float, default: 0.25
+        Up to this share of the strands is replaced by strands through hair the others
+        missed (traced from there back to the scalp); 0 turns the fill off.
     seed : int, default: 0
         Seed of the root sampling.
     """
@@ -53,6 +58,7 @@ class GrowParams:
     head_margin: float = 0.0015
     stiffness: float = 0.5
     inside_level: float = 0.35
+    fill_fraction: float = 0.25
     seed: int = 0
 
 
@@ -62,43 +68,111 @@ def sample_roots(scalp, count: int, rng: np.random.Generator):
     return points, scalp.face_normals()[faces]
 
 
+class _Tracer:
+    """The field, the hair volume and the head packed once for the numba tracer."""
+
+    def __init__(self, field, head, params: GrowParams):
+        self.field, self.params = field, params
+        self.head_distance = head.signed_distance_volume()
+        self.max_steps = int(math.ceil(params.max_length / params.step))
+        self.direction = np.ascontiguousarray(field.direction.values, dtype=np.float32)
+        self.occupancy = np.ascontiguousarray(field.occupancy.values, dtype=np.float32)
+        self.distance = np.ascontiguousarray(self.head_distance.values, dtype=np.float32)
+
+    def trace(self, starts: np.ndarray, headings: np.ndarray, backward: bool = False,
+              max_steps: int | None = None):
+        """Trace from each start; returns ((N, S + 1, 3) float32 points, (N,) int64 counts)."""
+        steps = self.max_steps if max_steps is None else max_steps
+        out_points = np.zeros((len(starts), steps + 1, 3), dtype=np.float32)
+        out_counts = np.zeros(len(starts), dtype=np.int64)
+        direction = -self.direction if backward else self.direction
+        params = self.params
+        trace_strands(np.ascontiguousarray(starts, np.float64), np.ascontiguousarray(headings, np.float64),
+                      direction, self.occupancy, self.field.direction.origin,
+                      self.field.direction.spacing, self.distance, self.head_distance.origin,
+                      self.head_distance.spacing, params.step, steps,
+                      math.cos(math.radians(params.max_turn_degrees)), params.head_margin,
+                      params.stiffness, params.inside_level, out_points, out_counts)
+        return out_points, out_counts
+
+
+def uncovered_hair(strands_points: np.ndarray, occupancy, radius_voxels: int = 1) -> np.ndarray:
+    """(K, 3) int64 hair-volume voxels with no strand point within ``radius_voxels``."""
+    shape = np.array(occupancy.shape)
+    index = np.clip(np.rint(occupancy.to_index(strands_points)).astype(np.int64), 0, shape - 1)
+    covered = np.zeros(occupancy.shape, dtype=bool)
+    covered[tuple(index.T)] = True
+    covered = ndimage.binary_dilation(covered, iterations=radius_voxels)
+    return np.argwhere((occupancy.values > 0.5) & ~covered)
+
+
+def fill_strands(tracer: _Tracer, head, polylines: list, budget: int, rng: np.random.Generator) -> list:
+    """Strands through hair the root-grown strands missed.
+
+    Each seed is an uncovered voxel; it is traced backward along the field to the scalp
+    (kept only when it gets there) and forward to its tip: root, backward path reversed,
+    forward path.
+    """
+    if budget <= 0 or not polylines:
+        return []
+    occupancy = tracer.field.occupancy
+    missed = uncovered_hair(np.concatenate(polylines), occupancy)
+    if not len(missed):
+        return []
+    chosen = missed[rng.choice(len(missed), size=min(budget * 2, len(missed)), replace=False)]
+    seeds = occupancy.origin + occupancy.spacing * chosen.astype(np.float64)
+    headings = tracer.field.direction.sample(seeds)
+    length = np.linalg.norm(headings, axis=1)
+    seeds, headings = seeds[length > 0.5], headings[length > 0.5] / length[length > 0.5, None]
+    backward, back_counts = tracer.trace(seeds, -headings, backward=True)
+    ends = backward[np.arange(len(seeds)), back_counts - 1].astype(np.float64)
+    squared, _, closest = igl.point_mesh_squared_distance(ends, head.scalp.vertices, head.scalp.faces)
+    reached = np.sqrt(squared) < 3 * tracer.params.step + tracer.params.head_margin
+    index = np.flatnonzero(reached)[:budget]
+    forward, forward_counts = tracer.trace(seeds[index], headings[index])
+    filled = []
+    for k, s in enumerate(index):
+        path = np.concatenate([closest[s][None].astype(np.float32), backward[s, :back_counts[s]][::-1],
+                               forward[k, 1:forward_counts[k]]])
+        if len(path) * tracer.params.step >= tracer.params.min_length:
+            filled.append(path[:tracer.max_steps + 1])
+    return filled
+
+
 def grow_strands(field, head, params: GrowParams):
-    """Trace strands until ``strand_count`` are long enough (a generator returning Strands)."""
+    """Trace strands until ``strand_count`` are long enough (a generator returning Strands).
+
+    Root-grown strands come first; then up to ``fill_fraction`` of them are replaced by
+    strands through the hair they missed (:func:`fill_strands`).
+    """
     rng = np.random.default_rng(params.seed)
-    head_distance = head.signed_distance_volume()
-    max_steps = int(math.ceil(params.max_length / params.step))
-    direction = np.ascontiguousarray(field.direction.values, dtype=np.float32)
-    occupancy = np.ascontiguousarray(field.occupancy.values, dtype=np.float32)
-    distance = np.ascontiguousarray(head_distance.values, dtype=np.float32)
-    kept_points, kept_counts = [], []
-    total = 0
+    tracer = _Tracer(field, head, params)
+    polylines = []
     for attempt in range(4):
-        wanted = params.strand_count - total
+        wanted = params.strand_count - len(polylines)
         if wanted <= 0:
             break
-        yield Progress(total / params.strand_count, f"tracing strands ({total} of {params.strand_count})")
+        yield Progress(0.8 * len(polylines) / params.strand_count,
+                       f"tracing strands ({len(polylines)} of {params.strand_count})")
         batch = int(wanted * (1.5 if attempt == 0 else 3.0)) + 16
         roots, normals = sample_roots(head.scalp, batch, rng)
-        out_points = np.zeros((batch, max_steps + 1, 3), dtype=np.float32)
-        out_counts = np.zeros(batch, dtype=np.int64)
-        trace_strands(roots, normals, direction, occupancy, field.direction.origin,
-                      field.direction.spacing, distance, head_distance.origin, head_distance.spacing,
-                      params.step, max_steps, math.cos(math.radians(params.max_turn_degrees)),
-                      params.head_margin, params.stiffness, params.inside_level, out_points,
-                      out_counts)
+        out_points, out_counts = tracer.trace(roots, normals)
         long_enough = np.flatnonzero((out_counts - 1) * params.step >= params.min_length)[:wanted]
-        for s in long_enough:
-            kept_points.append(out_points[s, :out_counts[s]])
-        kept_counts.extend(out_counts[long_enough].tolist())
-        total += len(long_enough)
-    yield Progress(0.99, f"{total} strands")
-    return Strands.from_list(kept_points)
+        polylines.extend(out_points[s, :out_counts[s]] for s in long_enough)
+    yield Progress(0.8, "filling the hair the strands missed")
+    filled = fill_strands(tracer, head, polylines, int(params.fill_fraction * len(polylines)), rng)
+    if filled:
+        # Keep the count: the fill replaces as many root-grown strands, chosen at random.
+        keep = np.sort(rng.choice(len(polylines), size=len(polylines) - len(filled), replace=False))
+        polylines = [polylines[i] for i in keep] + filled
+    yield Progress(0.99, f"{len(polylines)} strands ({len(filled)} filled in)")
+    return Strands.from_list(polylines)
 
 
 class Grow(Stage):
     """Strands traced from the scalp through the field."""
 
-    name, version = "grow", 3
+    name, version = "grow", 4
     inputs = ("field", "head")
     Params = GrowParams
 

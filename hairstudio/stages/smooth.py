@@ -28,13 +28,20 @@ class SmoothParams:
         Grid cells along the bounding cube's edge (paper: 100).
     sigma_fraction : float, default: 0.03
         Gaussian sigma as a share of the cube's edge (paper: 3/100).
+    fill_head : bool, default: True
+        Fill the head's inside before blurring. A hair model is a shell a few centimetres
+        thick around the head, which a blur of 3/100 of the cube (about 12 mm) would eat
+        away; with the head filled, G_MC is one closed blob of hair and head whose inner
+        part ``clip`` removes, and the hair volume is G_DEF minus the head.
     """
 
     resolution: int = 100
     sigma_fraction: float = 0.03
+    fill_head: bool = True
 
 
-def smooth_occupancy(occupancy: Volume, resolution: int, sigma_fraction: float) -> TriangleMesh:
+def smooth_occupancy(occupancy: Volume, resolution: int, sigma_fraction: float,
+                     head=None) -> TriangleMesh:
     """Blur an occupancy volume over its bounding cube and mesh it.
 
     Parameters
@@ -43,6 +50,8 @@ def smooth_occupancy(occupancy: Volume, resolution: int, sigma_fraction: float) 
         (NX, NY, NZ) values, > 0.5 inside.
     resolution : int
     sigma_fraction : float
+    head : HeadModel, optional
+        When given, the head's inside counts as occupied (see ``SmoothParams.fill_head``).
 
     Returns
     -------
@@ -59,7 +68,11 @@ def smooth_occupancy(occupancy: Volume, resolution: int, sigma_fraction: float) 
     sigma_voxels = sigma_fraction * resolution
     pad = int(np.ceil(3 * sigma_voxels)) + 2
     cube = Volume.around(centre - edge / 2, centre + edge / 2, spacing, margin=pad)
-    values = occupancy.sample(cube.grid_points(), order=1).reshape(cube.shape)
+    grid_points = cube.grid_points()
+    values = occupancy.sample(grid_points, order=1).reshape(cube.shape)
+    if head is not None:
+        inside_head = head.signed_distance_volume().sample(grid_points, fill=1.0) < 0
+        values = np.maximum(values, inside_head.reshape(cube.shape).astype(values.dtype))
     if sigma_voxels > 0:
         values = ndimage.gaussian_filter(values, sigma_voxels, mode="constant")
     vertices, faces, _, _ = marching_cubes(values, 0.5, spacing=(spacing,) * 3)
@@ -73,10 +86,11 @@ def smooth_occupancy(occupancy: Volume, resolution: int, sigma_fraction: float) 
 class Smooth(Stage):
     """Detail removal: blur, threshold, marching cubes."""
 
-    name, version = "smooth", 1
-    inputs = ("model",)
+    name, version = "smooth", 2
+    inputs = ("model", "head")
     Params = SmoothParams
 
     def run(self, inputs, params: SmoothParams):
         yield Progress(0.0, "blurring the model")
-        return smooth_occupancy(inputs["model"].occupancy, params.resolution, params.sigma_fraction)
+        head = inputs["head"] if params.fill_head else None
+        return smooth_occupancy(inputs["model"].occupancy, params.resolution, params.sigma_fraction, head)

@@ -25,8 +25,15 @@ def test_report_has_the_contract_fields(preview_run, preview_strands):
     assert report["strands"] == preview_strands
     assert set(report["stages"]) >= {"segment", "cameras", "retrieve", "smooth", "deform", "clip",
                                      "remesh", "synthesize", "orient", "field", "grow", "refine"}
-    assert report["total_seconds"] > 0 and report["retrieved_model"] == "visual-hull"
+    assert report["total_seconds"] > 0 and report["retrieved_model"].startswith("proc-")
+    top = report["retrieval_top"]
+    assert len(top) == 5 and top[0]["model"] == report["retrieved_model"]
+    assert [t["distance"] for t in top] == sorted(t["distance"] for t in top)
     assert set(report["views"]) == {"front", "back", "left", "right"}
+    for view in report["views"].values():
+        assert set(view) == {"iou", "iou_retrieved", "iou_smoothed", "iou_deformed"}
+        # Deformation fits the smoothed model's silhouettes to the masks.
+        assert view["iou_deformed"] >= view["iou_smoothed"] - 0.002 and view["iou_deformed"] >= 0.93
     strands = read_data(preview_run / "hair.data")
     assert report["points"] == strands.n_points
 
@@ -61,7 +68,7 @@ def test_formats_agree(preview_run):
 
 def test_same_seed_same_output_other_seed_other_output(small_sample, tmp_path):
     args = ["reconstruct", str(small_sample / "cameras.json"), "--preset", "preview",
-            "--strands", "400", "--quiet"]
+            "--strands", "400", "--shape", "visual-hull", "--quiet"]
     outputs = {}
     for run, seed in (("first", "3"), ("again", "3"), ("other", "4")):
         assert main(args + ["-o", str(tmp_path / run), "--seed", seed]) == 0
@@ -70,7 +77,7 @@ def test_same_seed_same_output_other_seed_other_output(small_sample, tmp_path):
     assert outputs["first"] != outputs["other"]
     first = json.loads((tmp_path / "first" / "report.json").read_text())
     again = json.loads((tmp_path / "again" / "report.json").read_text())
-    assert first["views"] == again["views"]
+    assert first["views"] == again["views"] and first["retrieved_model"] == "visual-hull"
 
 
 def test_export_head(tmp_path, capsys):

@@ -134,7 +134,9 @@ def field(head):
     return shell_field(head)
 
 
-GROW = GrowParams(strand_count=500, step=0.004, seed=1)
+# The tracer's own guarantees (step length, turns) are checked without the fill, whose
+# strands join a root to a backward-traced path (tested on their own below).
+GROW = GrowParams(strand_count=500, step=0.004, seed=1, fill_fraction=0.0)
 # Occupancy above which the tracer counts a point as in the hair (0.5 unless GrowParams says).
 INSIDE_LEVEL = getattr(GROW, "inside_level", 0.5)
 
@@ -246,7 +248,8 @@ def test_grow_is_reproducible_by_seed(grown, field, head):
     again = drain(grow_strands(field, head, GROW))
     assert np.array_equal(again.points, grown.points)
     assert np.array_equal(again.offsets, grown.offsets)
-    other = drain(grow_strands(field, head, GrowParams(strand_count=500, step=0.004, seed=2)))
+    other = drain(grow_strands(field, head, GrowParams(strand_count=500, step=0.004, seed=2,
+                                                       fill_fraction=0.0)))
     assert len(other) == 500
     assert not np.allclose(other.roots, grown.roots)
     # Different roots, same scalp: the root clouds cover it alike.
@@ -409,3 +412,22 @@ def test_growth_prior_points_away_from_the_crown_and_down(head):
     # The bias leans every direction downward compared with "away from the crown".
     assert (prior[:2, 1] < unit(points - crown)[:2, 1]).all()
     assert np.allclose(prior[2], [0.0, 1.0, 0.0])      # straight up from the crown stays up
+
+
+def test_fill_strands_reach_missed_hair_from_the_scalp(field, head):
+    import igl
+
+    from hairstudio.stages.grow import uncovered_hair
+
+    sparse = GrowParams(strand_count=150, step=0.004, seed=1, fill_fraction=0.0)
+    filled_params = GrowParams(strand_count=150, step=0.004, seed=1, fill_fraction=0.5)
+    plain = drain(grow_strands(field, head, sparse))
+    filled = drain(grow_strands(field, head, filled_params))
+    assert len(filled) == len(plain) == 150
+    # The fill covers hair the plain strands missed.
+    assert len(uncovered_hair(filled.points, field.occupancy)) < len(uncovered_hair(plain.points, field.occupancy))
+    # Every strand still starts on the scalp, and no point enters the head.
+    squared, _, _ = igl.point_mesh_squared_distance(filled.roots.astype(np.float64), head.scalp.vertices,
+                                                    head.scalp.faces)
+    assert np.sqrt(squared).max() < 1e-3
+    assert head.signed_distance(filled.points.astype(np.float64)).min() > -1e-4

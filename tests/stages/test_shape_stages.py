@@ -13,7 +13,7 @@ from hairstudio.core.pipeline import drain
 from hairstudio.core.volume import Volume
 from hairstudio.head import HeadModel
 from hairstudio.render import render_mesh_depth, render_mesh_mask
-from hairstudio.stages.clip import ClipParams, outer_surface
+from hairstudio.stages.clip import ClipParams, clip_shape
 from hairstudio.stages.deform import DeformParams, deform_to_masks
 from hairstudio.stages.smooth import smooth_occupancy
 from hairstudio.stages.visual_hull import carve, visual_hull
@@ -300,10 +300,10 @@ def test_deform_leaves_a_mesh_that_matches_the_masks_nearly_unchanged():
 
 # --- clip ------------------------------------------------------------------------------
 
-def test_outer_surface_removes_the_faces_on_the_head(hull_mesh, head):
+def test_clip_removes_the_faces_on_the_head(hull_mesh, head, box_masks, cameras):
     params = ClipParams()
     assert hull_mesh.is_watertight()
-    outer = outer_surface(hull_mesh, head, params.head_margin, params.inward_cosine)
+    outer = clip_shape(hull_mesh, head, box_masks, cameras, params)
     assert 0 < outer.n_faces < hull_mesh.n_faces
 
     # No kept face lies on the head (0.5 mm slack: the clip reads a 2 mm distance grid;
@@ -325,7 +325,9 @@ def test_outer_surface_removes_the_faces_on_the_head(hull_mesh, head):
     far_outward = (distance > 0.02) & (facing > 0.3)
     assert on_head.sum() > 1000 and far_outward.sum() > 1000
     assert not kept[on_head].any()
-    assert kept[far_outward].all()
+    # The outer faces are kept but for those the hair-face clip takes: where the blurred
+    # shape bulges below the box's masks in front of the forehead.
+    assert kept[far_outward].mean() > 0.95
     # Measured: 6490 of 10056 faces kept, 72% of the area.
     assert 0.5 < outer.face_areas().sum() / hull_mesh.face_areas().sum() < 0.9
     # The kept faces are exactly the hull's faces (same vertices), not new geometry.

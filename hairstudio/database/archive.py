@@ -1,0 +1,186 @@
+"""The database's files: many models in one ``.npz``, with a JSON index inside and beside it.
+
+Layout of the ``.npz`` (uncompressed, so it loads at disk speed; every array plain, no
+pickles):
+
+``index``
+    uint8, the UTF-8 JSON index (format, versions, the models' ids, descriptions, styles).
+``strand_vertices`` (S,) int32, ``model_strands`` (M + 1,) int64
+    Vertices of each strand, all models in turn; model ``m`` owns strands
+    ``model_strands[m]:model_strands[m + 1]``.
+``points`` (P, 3) uint16, ``box_lower`` (M, 3) float64, ``box_step`` (M, 3) float64
+    Strand vertices quantized over each model's own bounding box:
+    ``point = box_lower[m] + box_step[m] * points`` (metres; a step is the box / 65535,
+    a few hundredths of a millimetre).
+``occupancy_bits`` (B,) uint8, ``model_bits`` (M + 1,) int64
+    Each model's volume as ``np.packbits`` of its C-order voxels, model after model.
+``occupancy_shape`` (M, 3) int64, ``occupancy_origin`` (M, 3) float64
+    Each volume's voxel counts and the centre of its voxel (0, 0, 0), metres.
+
+The JSON file beside the archive is a copy of the index for people and quick checks; the
+archive's own index is the one trusted, so the two files can never disagree.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from hairstudio.core.strands import Strands
+from hairstudio.database.model import DatabaseModel
+from hairstudio.database.occupancy import OCCUPANCY_SPACING, PackedOccupancy
+from hairstudio.database.procedural import HairStyle
+
+FORMAT = "hairstudio-database"
+#: Bump when the layout above changes (stored databases are rebuilt).
+FORMAT_VERSION = 1
+_QUANTA = 65535
+
+
+class ArchiveError(Exception):
+    """A database file is missing, unreadable, or of another format or version."""
+
+
+def _atomic_replace(path: Path, write) -> None:
+    # A unique temporary name in the same folder, so concurrent writers never collide.
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temp = tempfile.mkstemp(prefix=path.name + ".", suffix=".partial", dir=path.parent)
+    try:
+        with os.fdopen(handle, "wb") as file:
+            write(file)
+            file.flush()
+            os.fsync(file.fileno())
+        os.chmod(temp, 0o644)  # mkstemp's 0600 would make a shared cache unreadable to others
+        os.replace(temp, path)
+    except BaseException:
+        if os.path.exists(temp):
+            os.unlink(temp)
+        raise
+
+
+def _model_entry(model: DatabaseModel) -> dict:
+    import dataclasses
+
+    return {"id": model.id, "description": model.description, "source": model.source,
+            "seed": model.seed,
+            "style": None if model.style is None else dataclasses.asdict(model.style),
+            "strands": len(model.strands), "points": model.strands.n_points}
+
+
+def _starts(sizes) -> np.ndarray:
+    """(len(sizes) + 1,) int64 running totals from 0."""
+    return np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]).astype(np.int64)
+
+
+def write_archive(path, models: list[DatabaseModel], header: dict) -> None:
+    """Write models and their index to ``path`` (``.npz``) and ``path`` with ``.json``, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.npz`` file; the index copy goes to the same name with ``.json``.
+    models : list of DatabaseModel
+    header : dict
+        JSON-ready facts stored in the index (``kind``, ``count``, versions...).
+    """
+    path = Path(path)
+    index = dict(format=FORMAT, format_version=FORMAT_VERSION, spacing=OCCUPANCY_SPACING, **header,
+                 models=[_model_entry(m) for m in models])
+    index_bytes = json.dumps(index, indent=1).encode("utf-8")
+    lower = np.zeros((len(models), 3))
+    step = np.ones((len(models), 3))
+    quantized = []
+    for m, model in enumerate(models):
+        points = model.strands.points.astype(np.float64)
+        if len(points):
+            lower[m] = points.min(axis=0)
+            step[m] = np.maximum(points.max(axis=0) - lower[m], 1e-9) / _QUANTA
+            quantized.append(np.round((points - lower[m]) / step[m]).astype(np.uint16))
+    bits = [m.packed_occupancy.bits for m in models]
+    arrays = {
+        "index": np.frombuffer(index_bytes, np.uint8),
+        "strand_vertices": np.concatenate([m.strands.counts for m in models] or [[]]).astype(np.int32),
+        "model_strands": _starts([len(m.strands) for m in models]),
+        "points": np.concatenate(quantized) if quantized else np.zeros((0, 3), np.uint16),
+        "box_lower": lower,
+        "box_step": step,
+        "occupancy_bits": np.concatenate(bits or [[]]).astype(np.uint8),
+        "model_bits": _starts([len(b) for b in bits]),
+        "occupancy_shape": np.array([m.packed_occupancy.shape for m in models], np.int64).reshape(-1, 3),
+        "occupancy_origin": np.array([m.packed_occupancy.origin for m in models]).reshape(-1, 3),
+    }
+    _atomic_replace(path, lambda file: np.savez(file, **arrays))
+    _atomic_replace(path.with_suffix(".json"), lambda file: file.write(index_bytes + b"\n"))
+
+
+def read_index(path) -> dict:
+    """The index stored in an archive.
+
+    Raises
+    ------
+    ArchiveError
+        Missing or unreadable file, or not a database of this format version.
+    """
+    return _open(path)[0]
+
+
+def _open(path):
+    path = Path(path)
+    if not path.is_file():
+        raise ArchiveError(f"{path}: no such file")
+    try:
+        arrays = np.load(path, allow_pickle=False)
+        index = json.loads(bytes(arrays["index"]).decode("utf-8"))
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, UnicodeDecodeError) as error:
+        raise ArchiveError(f"{path}: unreadable database file ({error})") from error
+    if index.get("format") != FORMAT or index.get("format_version") != FORMAT_VERSION:
+        raise ArchiveError(f"{path}: database format {index.get('format')!r} version "
+                           f"{index.get('format_version')!r}, expected {FORMAT!r} version "
+                           f"{FORMAT_VERSION}")
+    return index, arrays
+
+
+def read_archive(path) -> tuple[dict, list[DatabaseModel]]:
+    """Read an archive written by :func:`write_archive`.
+
+    Returns
+    -------
+    index : dict
+    models : list of DatabaseModel
+
+    Raises
+    ------
+    ArchiveError
+        Missing, unreadable or inconsistent file, or another format version.
+    """
+    index, arrays = _open(path)
+    try:
+        data = {name: arrays[name] for name in arrays.files}
+        entries = index["models"]
+        model_strands = data["model_strands"]
+        vertices = data["strand_vertices"].astype(np.int64)
+        model_points = np.concatenate([[0], np.cumsum(vertices)])[model_strands]
+        quantized, lower, step = data["points"], data["box_lower"], data["box_step"]
+        spacing = float(index["spacing"])
+        models = []
+        for m, entry in enumerate(entries):
+            a, b = model_strands[m], model_strands[m + 1]
+            offsets = np.concatenate([[0], np.cumsum(vertices[a:b])])
+            points = quantized[model_points[m]:model_points[m + 1]].astype(np.float32)
+            points *= step[m].astype(np.float32)
+            points += lower[m].astype(np.float32)
+            strands = Strands(points, offsets)
+            bits = data["occupancy_bits"][data["model_bits"][m]:data["model_bits"][m + 1]]
+            packed = PackedOccupancy(bits, tuple(int(n) for n in data["occupancy_shape"][m]),
+                                     data["occupancy_origin"][m].copy(), spacing)
+            style = None if entry.get("style") is None else HairStyle(**entry["style"])
+            models.append(DatabaseModel(entry["id"], entry["description"], strands, packed,
+                                        entry.get("source", "procedural"), style, entry.get("seed")))
+    except (KeyError, ValueError, TypeError, IndexError) as error:
+        raise ArchiveError(f"{path}: inconsistent database file ({error})") from error
+    return index, models
