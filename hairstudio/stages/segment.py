@@ -13,7 +13,7 @@ import numpy as np
 
 from hairstudio.core.errors import InputError
 from hairstudio.core.stage import Progress, Stage
-from hairstudio.render import render_mesh_depth, render_mesh_mask
+from hairstudio.render import render_mesh_depth
 
 HAIR, NOT_HAIR = "hair", "not_hair"
 

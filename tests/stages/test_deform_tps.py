@@ -16,20 +16,22 @@ from hairstudio.head import HeadModel
 from hairstudio.io.cameras_file import read_cameras
 from hairstudio.render import render_mesh_mask
 from hairstudio.resources import sample_dir
-from hairstudio.stages.deform import (
+from hairstudio.stages.contours import (
     ContourWarp,
-    Deform,
-    DeformParams,
     align_closed_contours,
     contour_correspondences,
-    deform_to_masks,
-    encloses,
     match_closed_contours,
-    mesh_mask_with_head,
     outer_contour,
-    push_out_of_head,
     resample_closed_contour,
     signed_area,
+)
+from hairstudio.stages.deform import (
+    Deform,
+    DeformParams,
+    deform_to_masks,
+    encloses,
+    mesh_mask_with_head,
+    push_out_of_head,
     visible_mesh_mask,
 )
 from hairstudio.stages.smooth import smooth_occupancy

@@ -1,0 +1,266 @@
+"""Silhouette contours and the thin-plate-spline warps between them (used by ``deform``).
+
+Outer contours of masks, their arc-length resampling, two ways of pairing two closed
+contours (best cyclic shift; order-preserving dynamic programming that skips wisps), and
+:class:`ContourWarp`, a 2D thin-plate spline from paired contour points.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from numba import njit
+from scipy import ndimage
+from scipy.interpolate import RBFInterpolator
+
+
+def outer_contour(mask: np.ndarray) -> np.ndarray:
+    """The largest outer contour of a mask.
+
+    Parameters
+    ----------
+    mask : (H, W) bool
+
+    Returns
+    -------
+    (N, 2) float64
+        ``(u, v)`` pixel centres of the boundary pixels in order around the largest
+        component (by enclosed area); ``(0, 2)`` for an empty mask.
+    """
+    contours, _ = cv2.findContours(np.ascontiguousarray(mask, dtype=np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return np.zeros((0, 2))
+    largest = max(contours, key=lambda contour: (cv2.contourArea(contour), len(contour)))
+    return largest[:, 0, :].astype(np.float64)
+
+
+def signed_area(contour: np.ndarray) -> float:
+    """Shoelace area of a closed polygon, (N, 2) points; its sign gives the orientation."""
+    u, v = contour[:, 0], contour[:, 1]
+    return 0.5 * float(np.dot(u, np.roll(v, -1)) - np.dot(np.roll(u, -1), v))
+
+
+def resample_closed_contour(contour: np.ndarray, count: int) -> np.ndarray:
+    """Points evenly spaced by arc length around a closed contour.
+
+    Parameters
+    ----------
+    contour : (N, 2) float
+        Polygon vertices in order; the last joins the first.
+    count : int
+
+    Returns
+    -------
+    (count, 2) float64
+        The first point is ``contour[0]``.
+    """
+    contour = np.asarray(contour, dtype=np.float64)
+    closed = np.vstack([contour, contour[:1]])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))])
+    if arc[-1] <= 0.0:
+        return np.repeat(contour[:1], count, axis=0)
+    samples = np.arange(count) * (arc[-1] / count)
+    return np.stack([np.interp(samples, arc, closed[:, 0]), np.interp(samples, arc, closed[:, 1])],
+                    axis=1)
+
+
+def align_closed_contours(source: np.ndarray, target: np.ndarray, count: int,
+                          refinement: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """Corresponding points of two closed contours.
+
+    Both are resampled by arc length and given the same orientation; the target's start
+    is the cyclic shift that minimises the summed squared distance between corresponding
+    points, searched on a ``refinement`` times finer resampling of the target so that the
+    shift is not quantised to whole samples.
+
+    Parameters
+    ----------
+    source, target : (N, 2) and (M, 2) float
+        Closed polygons (any start, any orientation).
+    count : int
+        Correspondences wanted.
+    refinement : int, default: 8
+        Shifts tried per source sample spacing.
+
+    Returns
+    -------
+    source_points, target_points : (count, 2) float64
+        ``source_points[k]`` corresponds to ``target_points[k]``.
+    """
+    if signed_area(source) < 0:
+        source = source[::-1]
+    if signed_area(target) < 0:
+        target = target[::-1]
+    source_points = resample_closed_contour(source, count)
+    fine = resample_closed_contour(target, count * refinement)
+    # sum_k |a_k - b_(s + r k)|^2 = sum |a|^2 + sum_k |b_(s + r k)|^2 - 2 corr(s); the source
+    # zero-stuffed to the fine length turns corr into one circular cross-correlation.
+    stuffed = np.zeros_like(fine)
+    stuffed[::refinement] = source_points
+    correlation = np.fft.irfft(np.conj(np.fft.rfft(stuffed, axis=0)) * np.fft.rfft(fine, axis=0),
+                               n=len(fine), axis=0).sum(axis=1)
+    # sum_k |b_(s + r k)|^2 depends on s mod r only.
+    target_energy = (fine ** 2).sum(axis=1).reshape(count, refinement).sum(axis=0)
+    cost = np.tile(target_energy, count) - 2.0 * correlation
+    shift = int(np.argmin(cost))
+    target_points = fine[(shift + refinement * np.arange(count)) % len(fine)]
+    return source_points, target_points
+
+
+@njit(cache=True)
+def _monotone_assignment(source, target, max_step, step_weight):
+    """Viterbi over target indices ``0 = j_0 <= j_1 <= ... < M`` (steps of at most
+    ``max_step``, the closing step back to ``M`` included) minimising
+    ``sum_k |source_k - target_(j_k)|^2 + step_weight * sum (j_(k+1) - j_k - M/K)^2``."""
+    count, length = source.shape[0], target.shape[0]
+    expected = length / count
+    cost = np.full((count, length), np.inf)
+    previous = np.zeros((count, length), np.int64)
+    cost[0, 0] = (source[0, 0] - target[0, 0]) ** 2 + (source[0, 1] - target[0, 1]) ** 2
+    for k in range(1, count):
+        for j in range(length):
+            best, best_from = np.inf, 0
+            for step in range(min(max_step, j) + 1):
+                value = cost[k - 1, j - step]
+                if value < np.inf:
+                    value += step_weight * (step - expected) ** 2
+                    if value < best:
+                        best, best_from = value, j - step
+            if best < np.inf:
+                cost[k, j] = best + (source[k, 0] - target[j, 0]) ** 2 + (source[k, 1] - target[j, 1]) ** 2
+                previous[k, j] = best_from
+    best, best_end = np.inf, length - 1
+    for j in range(max(length - max_step, 0), length):
+        value = cost[count - 1, j] + step_weight * (length - j - expected) ** 2
+        if value < best:
+            best, best_end = value, j
+    assignment = np.empty(count, np.int64)
+    assignment[count - 1] = best_end
+    for k in range(count - 1, 0, -1):
+        assignment[k - 1] = previous[k, assignment[k]]
+    return assignment
+
+
+def match_closed_contours(source: np.ndarray, target: np.ndarray, count: int,
+                          refinement: int = 4, stretch_weight: float = 0.1,
+                          max_stretch: float = 16.0) -> tuple[np.ndarray, np.ndarray]:
+    """Order-preserving correspondences of two closed contours, robust to wisps.
+
+    The source is resampled by arc length to ``count`` points, the target to
+    ``refinement * count``; both get the same orientation. Each source point then takes a
+    target point, in order around the contour, minimising the summed squared distances
+    plus ``stretch_weight`` times the squared excess of each step's target arc length over
+    its even share (pixels squared). Unlike pure arc-length correspondences (see
+    :func:`align_closed_contours`), a thin protrusion of one contour (a wisp of hair,
+    traversed out and back) does not shift all the correspondences around it: it is
+    skipped, while bulges about as wide as they are high are followed (on a 60 px
+    circle: 15 px high and 6 or 15 px wide skipped, 15 x 30 and 30 x 30 followed). The
+    loop is anchored at the nearest pair of points of the two contours.
+
+    Parameters
+    ----------
+    source, target : (N, 2) and (M, 2) float
+        Closed polygons, pixels (any start, any orientation).
+    count : int
+    refinement : int, default: 4
+        Target samples per source sample.
+    stretch_weight : float, default: 0.1
+        Weight of the squared arc-length excess of a step (dimensionless).
+    max_stretch : float, default: 16
+        Longest step, in even shares: a skipped wisp may take up to this many.
+
+    Returns
+    -------
+    source_points, target_points : (count, 2) float64
+    """
+    if signed_area(source) < 0:
+        source = source[::-1]
+    if signed_area(target) < 0:
+        target = target[::-1]
+    source_points = resample_closed_contour(source, count)
+    fine = resample_closed_contour(target, count * refinement)
+    squared = ((source_points[:, None, :] - fine[None, :, :]) ** 2).sum(axis=2)
+    anchor_source, anchor_target = np.unravel_index(int(np.argmin(squared)), squared.shape)
+    source_points = np.roll(source_points, -anchor_source, axis=0)
+    fine = np.roll(fine, -anchor_target, axis=0)
+    spacing = float(np.linalg.norm(np.diff(np.vstack([fine, fine[:1]]), axis=0), axis=1).mean())
+    assignment = _monotone_assignment(source_points, fine, int(np.ceil(max_stretch * refinement)),
+                                      stretch_weight * spacing ** 2)
+    return source_points, fine[assignment]
+
+
+def smooth_closed_contour(contour: np.ndarray, sigma: float) -> np.ndarray:
+    """(N, 2) float64 contour with its coordinates Gaussian-smoothed along it (``sigma`` in
+    samples, about pixels for a traced contour); a copy when ``sigma`` is 0."""
+    contour = np.asarray(contour, dtype=np.float64)
+    if sigma <= 0 or len(contour) < 3:
+        return contour.copy()
+    return ndimage.gaussian_filter1d(contour, sigma, axis=0, mode="wrap")
+
+
+def contour_correspondences(source_mask: np.ndarray, target_mask: np.ndarray, count: int,
+                            method: str = "matched",
+                            sigma: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    """Corresponding points of the largest outer contours of two masks.
+
+    Parameters
+    ----------
+    source_mask, target_mask : (H, W) bool
+    count : int
+    method : {"matched", "arc-length"}, default: "matched"
+        :func:`match_closed_contours` or :func:`align_closed_contours`.
+    sigma : float, default: 2.0
+        Smoothing of both traced contours along their length, pixels
+        (:func:`smooth_closed_contour`). Their pixel staircase would otherwise reach the
+        warp: 0.05 px of noise on 200 points 1 px apart moves the inside of a thin-plate
+        spline by pixels.
+
+    Returns
+    -------
+    source_points, target_points : (count, 2) float64, pixels
+        ``(0, 2)`` each when either mask is empty.
+    """
+    source, target = outer_contour(source_mask), outer_contour(target_mask)
+    if len(source) == 0 or len(target) == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    source, target = smooth_closed_contour(source, sigma), smooth_closed_contour(target, sigma)
+    if method == "arc-length":
+        return align_closed_contours(source, target, count)
+    return match_closed_contours(source, target, count)
+
+
+class ContourWarp:
+    """A 2D thin-plate-spline warp of an image plane fitted to point correspondences.
+
+    Parameters
+    ----------
+    source_points, target_points : (K, 2) float, pixels
+        ``W(source_points[k]) ~ target_points[k]``.
+    smoothing : float
+        :class:`scipy.interpolate.RBFInterpolator` smoothing, applied in coordinates
+        centred on the source points and scaled to unit RMS radius (so it does not
+        depend on the image resolution).
+    """
+
+    def __init__(self, source_points, target_points, smoothing: float):
+        source_points = np.asarray(source_points, dtype=np.float64)
+        target_points = np.asarray(target_points, dtype=np.float64)
+        self.centre = source_points.mean(axis=0)
+        self.scale = max(float(np.sqrt(((source_points - self.centre) ** 2).sum(axis=1).mean())), 1e-9)
+        self._displacement = RBFInterpolator((source_points - self.centre) / self.scale,
+                                             target_points - source_points,
+                                             kernel="thin_plate_spline", smoothing=smoothing)
+
+    def displacement(self, pixels) -> np.ndarray:
+        """(N, 2) float64 pixel offsets ``W(x) - x`` at (N, 2) pixels."""
+        pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+        return self._displacement((pixels - self.centre) / self.scale)
+
+    def __call__(self, pixels) -> np.ndarray:
+        """(N, 2) float64 warped pixels ``W(x)`` of (N, 2) pixels."""
+        pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+        return pixels + self.displacement(pixels)
+
+
+# --- masks -------------------------------------------------------------------------------
