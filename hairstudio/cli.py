@@ -139,6 +139,16 @@ def _cmd_database_show(args) -> int:
     return 0
 
 
+def _cmd_evaluate(args) -> int:
+    from hairstudio.eval.evaluate import EVALUATION_NAME, evaluate, format_report
+
+    report = evaluate(args.result_dir, args.truth, args.cameras)
+    print(format_report(report))
+    print(f"wrote {Path(args.result_dir) / EVALUATION_NAME} "
+          f"({report['seconds']['total']:.1f} s)")
+    return 0
+
+
 def _add_database_command(commands) -> None:
     database = commands.add_parser(
         "database", help="the hair database retrieval searches (build, list, import, show)",
@@ -196,6 +206,18 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=_cmd_bench)
 
     _add_database_command(commands)
+
+    evaluate = commands.add_parser(
+        "evaluate", help="compare a result's strands with ground-truth strands",
+        description="Mask IoU and 2D orientation error at the input views and the four 45° "
+                    "diagonals, strand precision/recall/F1 (undirected and directed), points "
+                    "inside the head, roots off the scalp; writes RESULT_DIR/evaluation.json.")
+    evaluate.add_argument("result_dir", metavar="RESULT_DIR", help="a folder holding hair.data")
+    evaluate.add_argument("--truth", required=True, metavar="STRANDS",
+                          help="ground-truth strands (.data, .hair, .ply or .obj)")
+    evaluate.add_argument("--cameras", default=None, metavar="CAMERAS_JSON",
+                          help="the capture's cameras.json (default: the one report.json names)")
+    evaluate.set_defaults(func=_cmd_evaluate)
     return parser
 
 

@@ -19,11 +19,11 @@ from hairstudio.core.errors import InputError
 from hairstudio.eval.heldout import diagonal_cameras
 from hairstudio.eval.masks import STRAND_WIDTH_PX, mask_iou, visible_hair_mask
 from hairstudio.eval.strand_metrics import (
+    NEIGHBOURS,
     inside_head_fraction,
-    resample_strands,
     roots_off_scalp_fraction,
+    sample_indices,
     strand_scores,
-    subsample,
 )
 from hairstudio.head import HeadModel
 from hairstudio.io.atomic import atomic_write
@@ -90,7 +90,7 @@ def evaluate(result_dir, truth_path, cameras_json=None) -> dict:
     seconds["strands"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
-    head_points = subsample(resample_strands(result), seed=SEED).points
+    head_points = result.points[sample_indices(result.n_points, seed=SEED)].astype(np.float64)
     inside = inside_head_fraction(head_points, head)
     off_scalp = roots_off_scalp_fraction(result, head.scalp)
     seconds["head"] = time.perf_counter() - clock
@@ -247,6 +247,12 @@ def format_report(report: dict) -> str:
         lines.append(f"{label:<14} {row['precision']:9.3f} {row['recall']:7.3f} {row['f1']:6.3f} "
                      f"{row['directed_precision']:7.3f} {row['directed_recall']:7.3f} "
                      f"{row['directed_f1']:7.3f}")
+    unresolved = max(max(row["unresolved_result"], row["unresolved_truth"])
+                     for row in strands["thresholds"])
+    if unresolved > 0:
+        lines.append(f"(lower bounds: up to {_percent(unresolved)} of the sampled points had "
+                     f"only non-matching neighbours among the nearest {NEIGHBOURS[-1]} and "
+                     f"count as unmatched)")
     lines += ["", f"result points inside the head: {_percent(report['inside_head_fraction'])} "
                   f"(on {report['inside_head_points']} sampled points)",
               f"roots farther than 1 mm from the scalp: "

@@ -81,7 +81,9 @@ def resample_strands(strands: Strands, step: float = RESAMPLE_STEP) -> SampledSt
     first = np.minimum(starts, len(points) - 1)
     last = np.clip(starts + counts - 1, 0, len(points) - 1)
     lengths = np.where(counts > 1, arc[last] - arc[first], 0.0)
-    per_strand = np.where(lengths > 0, np.floor(lengths / step).astype(np.int64) + 1, 0)
+    # The tolerance keeps a point at the tip of a strand whose float32 length is a whole
+    # number of steps.
+    per_strand = np.where(lengths > 0, np.floor(lengths / step + 1e-4).astype(np.int64) + 1, 0)
     owner = np.repeat(np.arange(len(strands)), per_strand)
     if len(owner) == 0:
         return SampledStrands(np.zeros((0, 3)), np.zeros((0, 3)))
@@ -98,12 +100,18 @@ def resample_strands(strands: Strands, step: float = RESAMPLE_STEP) -> SampledSt
     return SampledStrands(samples, tangents)
 
 
+def sample_indices(count: int, limit: int = MAX_POINTS, seed: int = 0) -> np.ndarray:
+    """(min(count, limit),) int64 sorted indices, uniformly at random with a fixed seed."""
+    if count <= limit:
+        return np.arange(count)
+    return np.sort(np.random.default_rng(seed).choice(count, limit, replace=False))
+
+
 def subsample(samples: SampledStrands, limit: int = MAX_POINTS, seed: int = 0) -> SampledStrands:
     """At most ``limit`` of the points, chosen uniformly at random with a fixed seed."""
     if len(samples) <= limit:
         return samples
-    chosen = np.sort(np.random.default_rng(seed).choice(len(samples), limit, replace=False))
-    return samples.subset(chosen)
+    return samples.subset(sample_indices(len(samples), limit, seed))
 
 
 def matched_fractions(queries: SampledStrands, reference: SampledStrands,
@@ -254,11 +262,19 @@ def inside_head_fraction(points: np.ndarray, head) -> float:
     float
         In [0, 1]; NaN for no points.
     """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if len(points) == 0:
         return float("nan")
     signed = head.signed_distance(points, bound=INSIDE_BOUND)
-    # NaN (beyond the bound) compares False: far away, hence not inside.
-    return float(np.mean(signed < -INSIDE_TOLERANCE))
+    inside = signed < -INSIDE_TOLERANCE
+    # NaN means more than the bound from the surface, on either side: the winding number
+    # (fast, and exact enough that far off the surface) tells which.
+    far = np.isnan(signed)
+    if far.any():
+        winding = igl.fast_winding_number(np.asarray(head.mesh.vertices, np.float64),
+                                          np.asarray(head.mesh.faces, np.int64), points[far])
+        inside[far] = winding > 0.5
+    return float(np.mean(inside))
 
 
 def roots_off_scalp_fraction(strands: Strands, scalp) -> float:
