@@ -9,6 +9,7 @@ from hairstudio.render import (composite_mesh_shaded, dilate_texture, rasterize_
                                render_mesh_depth, render_mesh_face_ids, render_mesh_mask,
                                render_mesh_shaded, texel_normals, texel_positions, voxelize_mesh)
 from hairstudio.render import raster
+from shapes import icosphere
 
 
 def pixel_camera(width, height, name="front"):
@@ -24,32 +25,6 @@ def box_mesh(lower, upper):
     quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
     faces = [f for a, b, c, d in quads for f in ((a, b, c), (a, c, d))]
     return TriangleMesh(corners, faces)
-
-
-def icosphere(subdivisions, radius=1.0, centre=(0.0, 0.0, 0.0)):
-    """A closed icosphere, faces counter-clockwise seen from outside."""
-    t = (1.0 + 5 ** 0.5) / 2.0
-    vertices = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t),
-                (0, -1, -t), (0, 1, -t), (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
-    vertices = [np.array(v, float) / np.linalg.norm(v) for v in vertices]
-    faces = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
-             (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8),
-             (3, 8, 9), (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1)]
-    for _ in range(subdivisions):
-        midpoint = {}
-
-        def middle(a, b):
-            key = (min(a, b), max(a, b))
-            if key not in midpoint:
-                m = vertices[a] + vertices[b]
-                vertices.append(m / np.linalg.norm(m))
-                midpoint[key] = len(vertices) - 1
-            return midpoint[key]
-
-        faces = [f for a, b, c in faces
-                 for ab, bc, ca in [(middle(a, b), middle(b, c), middle(c, a))]
-                 for f in ((a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca))]
-    return TriangleMesh(np.array(vertices) * radius + np.asarray(centre), faces)
 
 
 def grid_quad(x0, y0, x1, y1, n, rng, z=0.0, jitter=0.3):
@@ -82,7 +57,7 @@ def test_cube_mask_is_its_projected_square():
 def test_sphere_mask_matches_disc_and_depth_matches_surface():
     camera = Camera.standard("front", 400.0, (0.0, 0.0, 0.0), 128, 128)
     radius = 0.12
-    sphere = icosphere(4, radius)
+    sphere = icosphere(radius, 4)
     mask = render_mesh_mask(sphere, camera)
     rows, cols = np.mgrid[0:128, 0:128]
     disc = np.hypot(cols - 63.5, rows - 63.5) <= radius * 400.0
@@ -136,7 +111,7 @@ def test_triangulated_rectangle_covers_each_pixel_exactly_once(jitter):
 
 def test_coverage_does_not_depend_on_winding():
     camera = Camera.standard("front", 400.0, (0.0, 0.0, 0.0), 96, 96)
-    sphere = icosphere(3, 0.1)
+    sphere = icosphere(0.1, 3)
     flipped = TriangleMesh(sphere.vertices, sphere.faces[:, ::-1])
     assert np.array_equal(render_mesh_mask(sphere, camera), render_mesh_mask(flipped, camera))
     assert np.array_equal(render_mesh_depth(sphere, camera), render_mesh_depth(flipped, camera))
@@ -157,7 +132,7 @@ def test_face_ids_are_the_nearest_face():
 
 def test_shaded_mesh_is_lit_on_the_light_side():
     camera = Camera.standard("front", 400.0, (0.0, 0.0, 0.0), 96, 96)
-    sphere = icosphere(3, 0.1)
+    sphere = icosphere(0.1, 3)
     image = render_mesh_shaded(sphere, camera, color=(200, 100, 50), light_dir=(1.0, 0.0, 1.0))
     assert image.shape == (96, 96, 3) and image.dtype == np.uint8
     assert (image[0, 0] == 0).all()  # black background
@@ -175,7 +150,7 @@ def test_shaded_mesh_is_lit_on_the_light_side():
 
 def test_voxelized_sphere_volume_and_cube_count():
     radius = 0.1
-    sphere = icosphere(4, radius)
+    sphere = icosphere(radius, 4)
     origin = np.full(3, -1.3 * radius)
     fine = voxelize_mesh(sphere, origin, radius / 40, (104, 104, 104))
     assert abs(fine.sum() * (radius / 40) ** 3 - 4 / 3 * np.pi * radius ** 3) < 0.02 * (

@@ -35,6 +35,7 @@ from hairstudio.stages.deform import (
     visible_mesh_mask,
 )
 from hairstudio.stages.smooth import smooth_occupancy
+from shapes import icosphere
 from hairstudio.stages.visual_hull import visual_hull
 
 VIEWS = ("front", "back", "left", "right")
@@ -44,36 +45,8 @@ SIZE = 200      # pixels
 
 # --- helpers ---------------------------------------------------------------------------
 
-def icosphere(subdivisions: int) -> TriangleMesh:
-    """A closed, outward-facing unit sphere: a subdivided icosahedron (20 * 4**n faces)."""
-    t = (1.0 + 5.0 ** 0.5) / 2.0
-    corners = [[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t],
-               [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]]
-    faces = [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
-             [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
-             [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]]
-    vertices = [np.array(c, dtype=np.float64) / np.linalg.norm(c) for c in corners]
-    for _ in range(subdivisions):
-        middle = {}
-
-        def midpoint(a, b):
-            key = (min(a, b), max(a, b))
-            if key not in middle:
-                m = vertices[a] + vertices[b]
-                vertices.append(m / np.linalg.norm(m))
-                middle[key] = len(vertices) - 1
-            return middle[key]
-
-        finer = []
-        for a, b, c in faces:
-            ab, bc, ca = midpoint(a, b), midpoint(b, c), midpoint(c, a)
-            finer += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
-        faces = finer
-    return TriangleMesh(np.array(vertices), np.array(faces))
-
-
 def ellipsoid(radii, subdivisions: int = 4, centre=(0.0, 0.0, 0.0)) -> TriangleMesh:
-    unit = icosphere(subdivisions)
+    unit = icosphere(1.0, subdivisions)
     return TriangleMesh(unit.vertices * np.asarray(radii, dtype=np.float64)
                         + np.asarray(centre, dtype=np.float64), unit.faces)
 
