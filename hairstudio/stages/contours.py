@@ -65,6 +65,17 @@ def resample_closed_contour(contour: np.ndarray, count: int) -> np.ndarray:
                     axis=1)
 
 
+def _resampled_counter_clockwise(source: np.ndarray, target: np.ndarray, count: int,
+                                 refinement: int) -> tuple[np.ndarray, np.ndarray]:
+    """Both contours turned counter-clockwise; ``count`` source and ``count * refinement``
+    target samples by arc length."""
+    if signed_area(source) < 0:
+        source = source[::-1]
+    if signed_area(target) < 0:
+        target = target[::-1]
+    return resample_closed_contour(source, count), resample_closed_contour(target, count * refinement)
+
+
 def align_closed_contours(source: np.ndarray, target: np.ndarray, count: int,
                           refinement: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """Corresponding points of two closed contours.
@@ -88,12 +99,7 @@ def align_closed_contours(source: np.ndarray, target: np.ndarray, count: int,
     source_points, target_points : (count, 2) float64
         ``source_points[k]`` corresponds to ``target_points[k]``.
     """
-    if signed_area(source) < 0:
-        source = source[::-1]
-    if signed_area(target) < 0:
-        target = target[::-1]
-    source_points = resample_closed_contour(source, count)
-    fine = resample_closed_contour(target, count * refinement)
+    source_points, fine = _resampled_counter_clockwise(source, target, count, refinement)
     # sum_k |a_k - b_(s + r k)|^2 = sum |a|^2 + sum_k |b_(s + r k)|^2 - 2 corr(s); the source
     # zero-stuffed to the fine length turns corr into one circular cross-correlation.
     stuffed = np.zeros_like(fine)
@@ -174,12 +180,7 @@ def match_closed_contours(source: np.ndarray, target: np.ndarray, count: int,
     -------
     source_points, target_points : (count, 2) float64
     """
-    if signed_area(source) < 0:
-        source = source[::-1]
-    if signed_area(target) < 0:
-        target = target[::-1]
-    source_points = resample_closed_contour(source, count)
-    fine = resample_closed_contour(target, count * refinement)
+    source_points, fine = _resampled_counter_clockwise(source, target, count, refinement)
     squared = ((source_points[:, None, :] - fine[None, :, :]) ** 2).sum(axis=2)
     anchor_source, anchor_target = np.unravel_index(int(np.argmin(squared)), squared.shape)
     source_points = np.roll(source_points, -anchor_source, axis=0)

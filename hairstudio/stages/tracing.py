@@ -9,7 +9,7 @@ from numba import njit, prange
 
 @njit(cache=True, inline="always")
 def _trilinear(values, origin, spacing, x, y, z, channel):
-    """Trilinear sample of values[..., channel] (channel -1: a scalar volume); 0 outside."""
+    """Trilinear sample of values[..., channel] of a vector volume; 0 outside."""
     fx = (x - origin[0]) / spacing
     fy = (y - origin[1]) / spacing
     fz = (z - origin[2]) / spacing
@@ -27,10 +27,7 @@ def _trilinear(values, origin, spacing, x, y, z, channel):
             wy = ty if dj else 1.0 - ty
             for dk in range(2):
                 wz = tz if dk else 1.0 - tz
-                if channel < 0:
-                    total += wx * wy * wz * values[i0 + di, j0 + dj, k0 + dk]
-                else:
-                    total += wx * wy * wz * values[i0 + di, j0 + dj, k0 + dk, channel]
+                total += wx * wy * wz * values[i0 + di, j0 + dj, k0 + dk, channel]
     return total
 
 
