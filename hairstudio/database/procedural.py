@@ -99,6 +99,13 @@ class HairStyle:
         so the ears show.
     frizz : float, default: 0.0
         Random turn added to each step's heading (messy, flyaway hair), share of a step.
+    comb_up : float, default: 0.0
+        Share of the comb toward the crown (1: an updo, the hair combed up from the
+        hairline and the nape to the top of the head; use with little ``gravity``).
+    clump_radius : float, default: 0.0
+        Waves and curls in clumps: strands rooted within about this distance (metres) of
+        the same clump centre share their wave's phase, as the ringlets of real curly hair
+        do (0: every strand its own random phase, which no photo can show).
     """
 
     length: float = 0.22
@@ -126,6 +133,8 @@ class HairStyle:
     drape: str = "free"
     tuck_ears: bool = False
     frizz: float = 0.0
+    comb_up: float = 0.0
+    clump_radius: float = 0.0
 
     def __post_init__(self):
         if self.parting not in PARTINGS:
@@ -165,7 +174,13 @@ def comb_directions(roots: np.ndarray, normals: np.ndarray, style: HairStyle, cr
     comb = comb + 3.0 * frontness * np.array([0.0, 0.0, -1.0])
     if style.fringe:
         comb[_fringe_roots(roots, crown)] = [style.fringe_sweep, -0.5, 1.0]
-    if style.behind_ears:
+    if style.comb_up:
+        # Toward the crown (on top, where it is near, the comb stays as it is).
+        toward = _normalize(crown - roots)
+        near_crown = np.clip(np.linalg.norm(crown - roots, axis=1) / 0.04, 0.0, 1.0)[:, None]
+        share = style.comb_up * near_crown
+        comb = (1 - share) * _normalize(comb) + share * toward
+    if style.behind_ears and not style.comb_up:
         # Side hair heads backward so it passes behind the ears.
         low_side = (np.abs(x) > 0.05) & (roots[:, 1] < crown[1] - 0.05)
         comb[low_side] += np.array([0.0, 0.0, -0.6])
@@ -232,7 +247,23 @@ def grow_style(head, style: HairStyle, strand_count: int = 6000, step: float = 0
     if style.cut_height is not None:
         counts = _blunt_cut(path, counts, style.cut_height, extra_rng)
     phases = rng.random(strand_count) * 2 * np.pi if style.wave_amplitude > 0 else None
+    if phases is not None and style.clump_radius > 0:
+        phases = clump_phases(head.scalp, roots, style.clump_radius, extra_rng)
     return _strands_from_paths(path, counts, style, phases, distance)
+
+
+def clump_phases(scalp, roots: np.ndarray, radius: float, rng) -> np.ndarray:
+    """(N,) wave phases, radians: each root takes the phase of its nearest clump centre.
+
+    The centres are random scalp points, one per disc of ``radius`` (metres) of scalp area.
+    """
+    from scipy.spatial import cKDTree
+
+    count = max(1, int(round(scalp.face_areas().sum() / (np.pi * radius ** 2))))
+    centres, _ = scalp.sample_surface(count, rng)
+    centre_phase = rng.random(count) * 2 * np.pi
+    _, nearest = cKDTree(centres).query(roots)
+    return centre_phase[nearest]
 
 
 def _grow_paths(distance, roots, normals, crown, lengths, style: HairStyle, step: float,
