@@ -73,9 +73,12 @@ class GuidesParams:
     coverage_slide_degrees : float, default: 45
         ``max_slide_degrees`` of the coverage guides, which go where the others did not
         (along the hair volume's walls, e.g. its front edge by the face).
-    smoothing_passes : int, default: 3
+    smoothing_passes : int, default: 10
         Passes of (1/4, 1/2, 1/4) smoothing of each guide's interior vertices after tracing
         (the field's voxel-scale jitter; roots and tips stay, nothing moves toward the head).
+        Ten passes are a Gaussian of about two steps: on the sample at ``full`` the held-out
+        orientation error is 0.2 degrees lower than with three, and a wave of 5 cm keeps
+        four fifths of its amplitude.
     max_slide_degrees : float, default: 15
         At the hair volume's boundary a guide slides along it when that turns it by less
         than this (the field grazes the boundary), else it ends there; 0: it always ends.
@@ -101,7 +104,7 @@ class GuidesParams:
     coverage_slide_degrees: float = 45.0
     max_slide_degrees: float = 15.0
     max_floor_slide_degrees: float = 15.0
-    smoothing_passes: int = 3
+    smoothing_passes: int = 10
     seed: int = 0
 
 
@@ -337,7 +340,7 @@ def grow_guides(field, head, params: GuidesParams):
 class Guides(Stage):
     """Guide strands from blue-noise roots, integrated through the field."""
 
-    name, version = "guides", 2
+    name, version = "guides", 3
     inputs = ("field", "head")
     Params = GuidesParams
 

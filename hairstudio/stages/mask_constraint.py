@@ -6,7 +6,9 @@ carving, :func:`hairstudio.stages.visual_hull.carve`). Roots (on the scalp) are 
 vertex a view does not allow is *bent back*: moved in that view's image plane, which leaves
 its depth alone, onto the nearest mask pixel and ``inset_px`` beyond it; the views take
 turns for a few rounds, and vertices the moves bring into the head's margin are pushed out
-along the head's normal. A strand that still has a vertex outside is *cut* before it. The
+along the head's normal. Each move is spread, fading, over the ``spread_passes``-smoothed
+neighbourhood of the vertex along its strand, so a strand bends back smoothly instead of
+kinking at the mask's edge. A strand that still has a vertex outside is *cut* before it. The
 counts of both go into ``report.json``.
 
 The ``simple`` method only counts the vertices outside and changes nothing.
@@ -41,12 +43,16 @@ class ConstrainParams:
         How far inside the mask a bent vertex lands, pixels.
     head_margin : float, default: 0.0015
         Closest a bent vertex may come to the head, metres.
+    spread_passes : int, default: 6
+        Passes of (1/4, 1/2, 1/4) smoothing that carry each move to the vertices next to it
+        along its strand (the moved vertex keeps its whole move; 0: only it moves).
     """
 
     method: str = "paper"
     rounds: int = 3
     inset_px: float = 1.0
     head_margin: float = 0.0015
+    spread_passes: int = 6
 
 
 @dataclass(eq=False)
@@ -144,6 +150,55 @@ class MaskTest:
         return camera.image_offsets_to_world(offset)
 
 
+@njit(cache=True, parallel=True)
+def _spread_kernel(moves, moved, offsets, strands, passes):
+    """In place: each listed strand's moves smoothed ``passes`` times, moved vertices held."""
+    for k in prange(len(strands)):
+        start, stop = offsets[strands[k]], offsets[strands[k] + 1]
+        n = stop - start
+        if n < 3:
+            continue
+        current = moves[start:stop].copy()
+        for _ in range(passes):
+            previous = current.copy()
+            for i in range(1, n):
+                if moved[start + i]:
+                    continue
+                following = previous[i + 1] if i + 1 < n else previous[i]
+                for c in range(3):
+                    current[i, c] = 0.5 * previous[i, c] + 0.25 * (previous[i - 1, c] + following[c])
+        for i in range(1, n):
+            for c in range(3):
+                moves[start + i, c] = current[i, c]
+
+
+def spread_moves(moves: np.ndarray, moved: np.ndarray, offsets: np.ndarray, passes: int) -> np.ndarray:
+    """Moves carried, fading, to the neighbours of the moved vertices along their strands.
+
+    Parameters
+    ----------
+    moves : (M, 3) float64
+        Each vertex's move, metres (zero where ``moved`` is False).
+    moved : (M,) bool
+    offsets : (N + 1,) int64
+        The strands' offsets; roots never move.
+    passes : int
+
+    Returns
+    -------
+    touched : (K,) int64
+        The vertices of the strands with a moved vertex; ``moves`` is changed in place there:
+        as given where ``moved``, the smoothed moves elsewhere.
+    """
+    moved_index = np.flatnonzero(moved)
+    owner = np.unique(np.searchsorted(offsets, moved_index, side="right") - 1)
+    if passes <= 0:
+        return moved_index
+    _spread_kernel(moves, moved, np.asarray(offsets, np.int64), owner, int(passes))
+    counts = offsets[owner + 1] - offsets[owner]
+    return np.repeat(offsets[owner] - np.cumsum(counts) + counts, counts) + np.arange(counts.sum())
+
+
 def constrain_to_masks(strands: Strands, masks: dict, cameras: dict, head, params: ConstrainParams):
     """Bend back and cut what leaves the masks (a generator returning ConstrainedStrands)."""
     if params.method not in FIELD_METHODS:
@@ -161,15 +216,25 @@ def constrain_to_masks(strands: Strands, masks: dict, cameras: dict, head, param
         return ConstrainedStrands(strands, counts)
     bent = np.zeros(len(points), dtype=bool)
     index = np.flatnonzero(outside)
+    moves = np.zeros_like(points)
+    is_moved = np.zeros(len(points), dtype=bool)
     for round_ in range(params.rounds):
         yield Progress(0.1 + 0.8 * round_ / params.rounds, f"bending {len(index)} points into the masks")
         for name in masks:
             wrong = ~test.allowed(name, points[index])
             moved = index[wrong]
-            points[moved] += test.bend(name, points[moved], params.inset_px)
-            bent[moved] = True
-        points[index] = push_off_head(points[index], head, params.head_margin)
-        index = index[~test.allowed_by_all(points[index])]
+            is_moved[moved] = True
+            moves[moved] = test.bend(name, points[moved], params.inset_px)
+            touched = spread_moves(moves, is_moved, strands.offsets, params.spread_passes)
+            touched = touched[np.any(moves[touched] != 0.0, axis=1)]
+            points[touched] += moves[touched]
+            bent[touched] = True
+            moves[touched] = 0.0
+            is_moved[moved] = False
+        touched = np.flatnonzero(bent)
+        points[touched] = push_off_head(points[touched], head, params.head_margin)
+        # Spread moves may push a neighbour out of another view's mask: test all bent ones.
+        index = touched[~test.allowed_by_all(points[touched])]
         if not len(index):
             break
     # Cut each strand before its first vertex still outside.
@@ -196,7 +261,7 @@ def constrain_to_masks(strands: Strands, masks: dict, cameras: dict, head, param
 class Constrain(Stage):
     """The mask constraint on the final strands (``simple``: counted only)."""
 
-    name, version = "constrain", 1
+    name, version = "constrain", 2
     inputs = ("strands", "masks", "cameras", "head")
     Params = ConstrainParams
 

@@ -49,8 +49,11 @@ class RefineParams:
         ``paper``: arc length of one helix piece, metres (pieces overlap by half).
     min_pitch, max_pitch : float, default: 0.01, 0.1
         ``paper``: the helix pitches tried, metres.
-    min_radius, max_radius : float, default: 0.0005, 0.01
-        ``paper``: helices of other radii add nothing, metres.
+    min_radius, max_radius : float, default: 0.0025, 0.01
+        ``paper``: helices of other radii add nothing, metres. Below a field voxel
+        (2.5 mm at ``full``) a guide's wiggle is the field's jitter, not a curl: on the
+        sample's random-phase waves a 0.5 mm floor added 0.4 degrees of held-out
+        orientation error, 2.5 mm adds 0.1.
     min_explained : float, default: 0.6
         ``paper``: share of a piece's planar wiggle the helix must explain to add detail.
     fade_vertices : int, default: 3
@@ -67,7 +70,7 @@ class RefineParams:
     piece_length: float = 0.05
     min_pitch: float = 0.01
     max_pitch: float = 0.1
-    min_radius: float = 0.0005
+    min_radius: float = 0.0025
     max_radius: float = 0.01
     min_explained: float = 0.6
     fade_vertices: int = 3
@@ -148,7 +151,7 @@ def refine_hair(hair: SkinnedHair, field, head, params: RefineParams):
 class Refine(Stage):
     """Strand detail: piecewise helices (``paper``) or smoothing (``simple``)."""
 
-    name, version = "refine", 2
+    name, version = "refine", 3
     inputs = ("strands", "field", "head")
     Params = RefineParams
 

@@ -23,7 +23,7 @@ from hairstudio.stages.grow import GrowParams, fill_from_guides
 from hairstudio.stages.guides import Guides, GuidesParams, blue_noise_samples, grow_guides
 from hairstudio.stages.helix import fit_helix
 from hairstudio.stages.laplace import conjugate_gradients, grid_laplacian, solve_smooth_field
-from hairstudio.stages.mask_constraint import Constrain, ConstrainParams, MaskTest
+from hairstudio.stages.mask_constraint import Constrain, ConstrainParams, MaskTest, spread_moves
 from hairstudio.stages.refine import Refine, RefineParams, helix_detail
 from hairstudio.stages.skinning import SkinnedHair, bind_to_guides, skin_strands
 from hairstudio.stages.tracing import integrate_strands
@@ -326,6 +326,21 @@ def test_mask_constraint_bends_and_cuts_what_leaves_the_masks(head):
     simple = drain(Constrain().run({"strands": strands, "masks": masks, "cameras": cameras,
                                     "head": head}, ConstrainParams(method="simple")))
     assert simple.strands is strands and simple.counts["points_outside"] == before.sum()
+
+
+def test_a_bent_vertex_carries_its_neighbours_along_smoothly():
+    offsets = np.array([0, 6, 16, 20])
+    moves = np.zeros((20, 3))
+    moved = np.zeros(20, dtype=bool)
+    moved[11], moves[11] = True, (0.002, 0.0, 0.0)
+    touched = spread_moves(moves, moved, offsets, 6)
+    assert np.array_equal(touched, np.arange(6, 16))          # the moved vertex's strand
+    share = moves[6:16, 0] / 0.002
+    assert share[5] == 1.0 and share[0] == 0.0                 # kept move; the root stays
+    assert np.all(np.diff(share[:6]) > 0) and np.all(np.diff(share[5:]) < 0)
+    assert share[4] > 0.4 and share[6] > 0.4                   # neighbours follow a good part
+    assert not moves[:6].any() and not moves[16:].any() and not moves[:, 1:].any()
+    assert np.array_equal(spread_moves(np.zeros((20, 3)), moved, offsets, 0), [11])
 
 
 # --- helix detail ----------------------------------------------------------------------
