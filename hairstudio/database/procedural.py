@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from hairstudio.core.strands import Strands
 
@@ -257,8 +258,6 @@ def clump_phases(scalp, roots: np.ndarray, radius: float, rng) -> np.ndarray:
 
     The centres are random scalp points, one per disc of ``radius`` (metres) of scalp area.
     """
-    from scipy.spatial import cKDTree
-
     count = max(1, int(round(scalp.face_areas().sum() / (np.pi * radius ** 2))))
     centres, _ = scalp.sample_surface(count, rng)
     centre_phase = rng.random(count) * 2 * np.pi

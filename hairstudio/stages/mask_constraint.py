@@ -191,9 +191,9 @@ def spread_moves(moves: np.ndarray, moved: np.ndarray, offsets: np.ndarray, pass
         as given where ``moved``, the smoothed moves elsewhere.
     """
     moved_index = np.flatnonzero(moved)
-    owner = np.unique(np.searchsorted(offsets, moved_index, side="right") - 1)
     if passes <= 0:
         return moved_index
+    owner = np.unique(np.searchsorted(offsets, moved_index, side="right") - 1)
     _spread_kernel(moves, moved, np.asarray(offsets, np.int64), owner, int(passes))
     counts = offsets[owner + 1] - offsets[owner]
     return np.repeat(offsets[owner] - np.cumsum(counts) + counts, counts) + np.arange(counts.sum())
