@@ -96,7 +96,7 @@ def main(argv=None) -> int:
           "synthesize s |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for method, conf, conf_unseen, e_in, e_out, i_in, i_out, seconds, _ in rows:
-        print(f"| {method} | {conf:.3f} | {conf_unseen:.3f} | {e_in:.1f} deg | {e_out:.1f} deg | "
+        print(f"| {method} | {conf:.3f} | {conf_unseen:.3f} | {e_in:.2f} deg | {e_out:.2f} deg | "
               f"{i_in:.3f} | {i_out:.3f} | {seconds:.1f} |")
     for method, *_, f1 in rows:
         print(f"{method}: F1 at (2 mm, 20), (3 mm, 30), (4 mm, 40), (10 mm, 45 deg): {f1}")

@@ -3,7 +3,8 @@
 ``synthesis`` (the default) is the paper's multi-source patch-based synthesis
 (:mod:`hairstudio.stages.synthesis`): coarse to fine over the surface's scales, every photo
 fills the surface by PatchMatch on the tangent planes and colour voting, and the photos'
-results are melded by a screened Poisson solve. ``blend`` projects each photo onto the
+results are melded by a screened Poisson solve; the patches' tangent frames follow the hair
+flow the photos show (the paper's suggested smoother tangent field, instead of ``n x y``). ``blend`` projects each photo onto the
 surface and blends them, weighting each view by how squarely it sees the texel (the paper's
 "simplest way", kept as a baseline).
 """
@@ -64,6 +65,19 @@ class SynthesizeParams:
         the paper's argmax.
     seed : int, default: 0
         Random search and initialisation (same seed, same texture).
+    flow_frames : bool, default: True
+        Turn the patches' tangent frames (the paper's ``t = n x y``) in their tangent
+        planes to follow the hair flow the photos show, diffused over G
+        (:mod:`hairstudio.stages.synthesis.flow`; the paper's suggested smoother tangent
+        field): a patch's rotation is then measured from the strands, not from the slope,
+        so the crown, which no photo faces, is filled with strands that run the way the
+        photos see them there. False: the paper's frames.
+    flow_smoothness : float, default: 4
+        Weight of neighbouring vertices' flows agreeing, per edge of the scale the flow is
+        solved on (the finest with vertices at least 3 mm apart).
+    flow_prior : float, default: 0.05
+        Weight of the paper's down-the-slope axis in the flow (what it falls back to where
+        no photo sees the surface).
     facing_power : float, default: 4
         ``blend`` only: exponent of the facing weight; higher picks the most frontal view
         more sharply.
@@ -80,6 +94,9 @@ class SynthesizeParams:
     view_weight_power: float = 4.0
     source_gradients_first: bool = True
     seed: int = 0
+    flow_frames: bool = True
+    flow_smoothness: float = 4.0
+    flow_prior: float = 0.05
     facing_power: float = 4.0
 
     def settings(self) -> SynthesisSettings:
@@ -90,7 +107,9 @@ class SynthesizeParams:
             max_scale=float(self.scale_range[1]), source_angle=np.radians(self.source_angle_degrees),
             screening=float(self.screening), poisson_iterations=int(self.poisson_iterations),
             alpha_power=float(self.view_weight_power),
-            prefer_source_gradients=bool(self.source_gradients_first), seed=int(self.seed))
+            prefer_source_gradients=bool(self.source_gradients_first), seed=int(self.seed),
+            flow_frames=bool(self.flow_frames), flow_smoothness=float(self.flow_smoothness),
+            flow_prior=float(self.flow_prior))
 
 
 @dataclass(eq=False)
@@ -144,7 +163,7 @@ def blend_texture(surface, head, capture, masks, cameras, facing_power: float):
 class Synthesize(Stage):
     """The hair texture on the surface."""
 
-    name, version = "synthesize", 2
+    name, version = "synthesize", 3
     inputs = ("surface", "capture", "masks", "cameras", "head")
     Params = SynthesizeParams
 

@@ -71,7 +71,7 @@ def scene(tilt_degrees=0.0, mask=None, seed=0, texel_step=0.0015):
     geometry = {"front": view_geometry(mesh, far_head(), camera)}
     sources = source_stack(capture, {"front": hair_mask}, {"front": camera}, geometry, texel_xyz,
                            texel_normal, texel_size=1.0 / SCALE)
-    return SimpleNamespace(mesh=mesh, camera=camera, photo=photo, texel_xyz=texel_xyz,
+    return SimpleNamespace(mesh=mesh, camera=camera, photo=photo, capture=capture, texel_xyz=texel_xyz,
                            texel_normal=texel_normal, sources=sources, grid=x.shape)
 
 

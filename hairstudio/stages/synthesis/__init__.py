@@ -4,6 +4,8 @@ The pieces, each in its module:
 
 - :mod:`.frames` — tangent frames (tangent = normal x +y, as the paper) and random numbers
   that do not depend on thread scheduling;
+- :mod:`.flow` — the hair-flow line field from the photos that turns the tangent frames
+  (so a patch's rotation is measured from the strands, not from the slope);
 - :mod:`.patches` — per scale, which texels each vertex's m x m tangent-plane patch covers,
   and the ring scan order from the top vertex;
 - :mod:`.sources` — per photo and scale, the surface seen in each pixel (its local frame

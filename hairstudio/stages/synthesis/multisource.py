@@ -1,6 +1,8 @@
 """Algorithm 1: multi-source hair texture synthesis, coarse to fine (Sec. 4.2.2).
 
-Per scale and iteration: the single-source synthesis for every photo (patch search and
+Before the scales, the patches' tangent frames are turned to follow the hair flow the photos
+show (:mod:`.flow`; off with ``flow_frames=False``, the paper's ``n x y`` frames). Per scale
+and iteration: the single-source synthesis for every photo (patch search and
 colour voting, Sec. 4.3), the colours blended by the view weights alpha_i (normal . inverse
 view direction, normalised), the gradients taken per texel from the photo with the largest
 alpha_i |grad I_i|, and the screened Poisson solve for the new texture. The whole run is a
@@ -23,14 +25,17 @@ from hairstudio.core.mesh import TriangleMesh
 from hairstudio.core.stage import Progress
 from hairstudio.render import dilate_texture
 from hairstudio.stages.synthesis import patchmatch, voting
+from hairstudio.stages.synthesis.flow import flow_tensor_steps, turned_frames
 from hairstudio.stages.synthesis.patches import patch_layout_steps
 from hairstudio.stages.synthesis.poisson import ScreenedPoisson, texel_neighbours
-from hairstudio.stages.synthesis.sources import source_stack_steps, view_geometry
+from hairstudio.stages.synthesis.sources import source_stack_steps, turn_frames, view_geometry
 
 #: Longest stretch of numba work between two yields, seconds (a cancel lands within it).
 WORK_SLICE_SECONDS = 0.15
 #: Texels voted between two yields.
 VOTE_CHUNK = 200_000
+#: Least vertex spacing of the scale the hair flow is solved on, metres.
+FLOW_SPACING = 0.003
 
 
 @dataclass(frozen=True)
@@ -50,6 +55,9 @@ class SynthesisSettings:
     alpha_power: float = 4.0
     prefer_source_gradients: bool = True
     seed: int = 0
+    flow_frames: bool = True
+    flow_smoothness: float = 4.0
+    flow_prior: float = 0.05
 
 
 @dataclass(eq=False)
@@ -85,6 +93,14 @@ class SynthesisResult:
     seen: np.ndarray
     source_share: dict
     seconds: dict
+
+
+def flow_level_of(levels: list):
+    """The scale the hair flow is solved on: the finest whose vertices are at least
+    :data:`FLOW_SPACING` apart (the flow is smooth at that size; solving it on the finest
+    scale of ``full`` would cost seconds), else the coarsest."""
+    coarse_enough = [level for level in levels if level.spacing >= FLOW_SPACING]
+    return coarse_enough[-1] if coarse_enough else levels[0]
 
 
 def iterations_per_scale(iterations: tuple, scales: int) -> tuple:
@@ -279,6 +295,23 @@ def synthesize_texture(surface, capture, masks: dict, cameras: dict, head,
         yield Progress(0.0, f"seeing G from the {name} photo")
         with phases("sources"):
             geometry[name] = view_geometry(fine_mesh, head, cameras[name])
+    tensors, flow_tree = None, None
+    if settings.flow_frames:
+        yield Progress(0.0, "the hair flow the photos show")
+        flow_level = flow_level_of(levels)
+        tensors = yield from _timed_steps(
+            flow_tensor_steps(flow_level.vertices, flow_level.normals, flow_level.faces,
+                              capture, masks, cameras, geometry, settings.flow_smoothness,
+                              settings.flow_prior),
+            phases, "flow", 0.0, "the hair flow the photos show")
+        with phases("flow"):
+            flow_tree = cKDTree(flow_level.vertices)
+            fine_tensors = tensors[flow_tree.query(finest.vertices)[1]]
+        for name in names:
+            yield Progress(0.0, f"turning the {name} photo's frames to the flow")
+            with phases("flow"):
+                geometry[name] = turn_frames(geometry[name], fine_mesh, cameras[name],
+                                             fine_tensors)
     previous, seconds, iteration_counter = None, {}, 0
     for scale_index, (level, iterations) in enumerate(zip(levels, counts)):
         started = time.perf_counter()
@@ -289,9 +322,14 @@ def synthesize_texture(surface, capture, masks: dict, cameras: dict, head,
         yield Progress(done_work / total_work, f"{label}: patches")
         texel_xyz = level.positions[valid].astype(np.float64)
         texel_normal = level.texel_normals[valid].astype(np.float64)
+        frames = None
+        if tensors is not None:
+            with phases("flow"):
+                nearest = flow_tree.query(level.vertices)[1]
+                frames = turned_frames(level.normals, tensors[nearest])
         layout = yield from _timed_steps(
             patch_layout_steps(level.vertices, level.normals, level.faces, texel_xyz,
-                               texel_normal, pixel_size, settings.patch_size),
+                               texel_normal, pixel_size, settings.patch_size, frames),
             phases, "patches", done_work / total_work, f"{label}: patches")
         entry_texel = layout.entry_texel
         yield Progress(done_work / total_work, f"{label}: sources")

@@ -290,7 +290,7 @@ def _pixel_of_entries(entry_ab, patch_size):
 
 
 def patch_layout_steps(vertices, normals, faces, texel_xyz, texel_normal, pixel_size: float,
-                       patch_size: int):
+                       patch_size: int, frames=None):
     """Everything the synthesis needs to know about one scale's patches.
 
     A generator: yields (nothing) between bounded pieces of work, returns the layout.
@@ -304,13 +304,17 @@ def patch_layout_steps(vertices, normals, faces, texel_xyz, texel_normal, pixel_
         The scale's valid texels.
     pixel_size : float, metres
     patch_size : int
+    frames : (V, 3, 3) float, optional
+        The vertices' tangent frames (default: :func:`~.frames.tangent_frames` of
+        ``normals``, the paper's).
 
     Returns
     -------
     PatchLayout
     """
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
-    frames = tangent_frames(normals)
+    frames = (tangent_frames(normals) if frames is None
+              else np.ascontiguousarray(frames, dtype=np.float64))
     texel_start, entry_vertex, entry_ab, entry_gamma = yield from texel_patch_entries(
         texel_xyz, texel_normal, vertices, frames, pixel_size, patch_size)
     entry_texel = np.repeat(np.arange(len(texel_xyz), dtype=np.int32), np.diff(texel_start))

@@ -19,6 +19,7 @@ import numpy as np
 from hairstudio.core.mesh import TriangleMesh
 from hairstudio.core.pipeline import drain
 from hairstudio.render import rasterize_mesh, render_mesh_depth
+from hairstudio.stages.synthesis.flow import turned_frame_map, turned_frames
 from hairstudio.stages.synthesis.frames import tangent_frames
 from hairstudio.stages.synthesis.patchmatch import sample_rgb_image
 
@@ -79,8 +80,19 @@ def blurred_photo(image: np.ndarray, pixels_per_texel: float) -> np.ndarray:
     return cv2.GaussianBlur(image, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
 
 
-def frame_map(surface_mesh: TriangleMesh, camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def frame_map(surface_mesh: TriangleMesh, camera, tensors: np.ndarray | None = None,
+              raster=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """What the surface shows in each pixel of a camera.
+
+    Parameters
+    ----------
+    surface_mesh : TriangleMesh
+    camera : Camera
+    tensors : (V, 6) float, optional
+        Per vertex, a hair-flow tensor (:func:`~.flow.flow_tensors`): the frames are the
+        paper's turned to follow it (:func:`~.flow.turned_frames`); None: the paper's.
+    raster : MeshRaster, optional
+        ``rasterize_mesh(surface_mesh, camera)``, when already made.
 
     Returns
     -------
@@ -92,13 +104,17 @@ def frame_map(surface_mesh: TriangleMesh, camera) -> tuple[np.ndarray, np.ndarra
     depth : (H, W) float64
         Its depth, metres (+inf where absent).
     """
-    raster = rasterize_mesh(surface_mesh, camera)
+    if raster is None:
+        raster = rasterize_mesh(surface_mesh, camera)
     covered = raster.face_id >= 0
     corners = surface_mesh.faces[raster.face_id[covered]]
-    normals = np.einsum("nk,nkc->nc", raster.bary[covered].astype(np.float64),
-                        surface_mesh.vertex_normals()[corners])
+    bary = raster.bary[covered].astype(np.float64)
+    normals = np.einsum("nk,nkc->nc", bary, surface_mesh.vertex_normals()[corners])
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-    frames = tangent_frames(normals)
+    if tensors is None:
+        frames = tangent_frames(normals)
+    else:
+        frames = turned_frames(normals, np.einsum("nk,nkc->nc", bary, tensors[corners]))
     linear = camera.P[:, :3]
     image_frames = np.einsum("pc,nkc->nkp", linear, frames).reshape(-1, 6)
     out = np.zeros(covered.shape + (6,), np.float32)
@@ -120,18 +136,38 @@ class ViewGeometry:
     depth : (H, W) float64, metres
         Depth of G (+inf where absent).
     head_depth : (H, W) float32, metres
+    raster : MeshRaster, optional
+        G's raster in the camera (to turn the frames later, :func:`turn_frames`).
     """
 
     frames: np.ndarray
     facing: np.ndarray
     depth: np.ndarray
     head_depth: np.ndarray
+    raster: object = None
 
 
 def view_geometry(surface_mesh: TriangleMesh, head, camera) -> ViewGeometry:
     """:class:`ViewGeometry` of G (finely meshed, outward normals) and the head in a camera."""
-    frames, facing, depth = frame_map(surface_mesh, camera)
-    return ViewGeometry(frames, facing, depth, render_mesh_depth(head.mesh, camera))
+    raster = rasterize_mesh(surface_mesh, camera)
+    frames, facing, depth = frame_map(surface_mesh, camera, raster=raster)
+    return ViewGeometry(frames, facing, depth, render_mesh_depth(head.mesh, camera), raster)
+
+
+def turn_frames(geometry: ViewGeometry, surface_mesh: TriangleMesh, camera,
+                tensors: np.ndarray) -> ViewGeometry:
+    """The same view with its frame map turned to follow per-vertex flow tensors (V, 6).
+
+    The same frames as ``frame_map(surface_mesh, camera, tensors)``, made in one numba pass
+    (:func:`~.flow.turned_frame_map`).
+    """
+    raster = geometry.raster
+    frames = geometry.frames.copy()
+    turned_frame_map(raster.face_id, raster.bary, np.asarray(surface_mesh.faces, np.int64),
+                     np.ascontiguousarray(surface_mesh.vertex_normals(), np.float64),
+                     np.ascontiguousarray(tensors, np.float64),
+                     np.ascontiguousarray(camera.P[:, :3]), frames)
+    return ViewGeometry(frames, geometry.facing, geometry.depth, geometry.head_depth, raster)
 
 
 @numba.njit(cache=True, parallel=True)
