@@ -64,6 +64,12 @@ class GrowParams:
     rotate_offsets : bool, default: True
         ``paper``: carry each root offset along a guide with its transported frame (linear
         blend skinning); False translates it.
+    pull_level : float, default: 0.0
+        ``paper``: a filled vertex where the hair volume's occupancy is below this is drawn
+        back toward its nearest guide (0: never). Off by default: the pull bends the fill
+        where the guides' blend crosses the volume's edge (on the sample at ``full``,
+        0.35 gave 0.1 to 0.2 degrees more held-out orientation error on every test case,
+        and F1 no better); the mask constraint and the head's margin still hold.
     """
 
     strand_count: int = 30_000
@@ -79,6 +85,7 @@ class GrowParams:
     method: str = "paper"
     neighbours: int = 4
     rotate_offsets: bool = True
+    pull_level: float = 0.0
 
 
 def sample_roots(scalp, count: int, rng: np.random.Generator):
@@ -192,8 +199,8 @@ def fill_from_guides(guides, head, params: GrowParams, occupancy=None):
     """Guides plus skinned strands, ``strand_count`` in all (a generator returning SkinnedHair).
 
     With more valid guides than ``strand_count``, the first ``strand_count`` are the strands.
-    Filled vertices outside ``occupancy`` (the hair volume, optional) are drawn back toward
-    their nearest guide.
+    Filled vertices outside ``occupancy`` (the hair volume, optional; below
+    ``params.pull_level``) are drawn back toward their nearest guide.
     """
     rng = np.random.default_rng(params.seed)
     valid = np.flatnonzero(guides.valid)
@@ -214,7 +221,7 @@ def fill_from_guides(guides, head, params: GrowParams, occupancy=None):
     yield Progress(0.35, f"skinning {len(roots)} strands to {len(kept)} guides")
     binding = bind_to_guides(roots, kept.roots.astype(np.float64), params.neighbours,
                              params.rotate_offsets)
-    filled = skin_strands(kept, binding, head, params.head_margin, occupancy, params.inside_level)
+    filled = skin_strands(kept, binding, head, params.head_margin, occupancy, params.pull_level)
     yield Progress(0.99, f"{len(kept) + len(filled)} strands ({len(kept)} guides, {len(filled)} skinned)")
     return SkinnedHair(kept, kept, binding).with_guides(kept, filled)
 
@@ -226,7 +233,7 @@ class Grow(Stage):
     :class:`~hairstudio.core.strands.Strands` for ``simple``.
     """
 
-    name, version = "grow", 5
+    name, version = "grow", 6
     inputs = ("field", "guides", "head")
     Params = GrowParams
 

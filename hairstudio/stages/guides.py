@@ -5,7 +5,8 @@ sample elimination (Yuksel 2015), which keeps the requested number of points wit
 close together. Each guide integrates the direction field from its root with fourth-order
 Runge-Kutta steps (:func:`hairstudio.stages.tracing.integrate_strands`) until it reaches the
 maximum length or leaves the hair volume (inside G_DEF, carved by the masks), sliding over
-the head and never entering it.
+the head and never entering it. A guide's tip does not hook along the volume's floor
+(:func:`cut_tip_hooks`), and each guide is smoothed along its length.
 
 Guides from the scalp follow the field's main flow and can leave parts of the hair volume
 empty (on the sample: the inner layer of the hair that hangs along the neck). A share of the
@@ -73,12 +74,21 @@ class GuidesParams:
     coverage_slide_degrees : float, default: 45
         ``max_slide_degrees`` of the coverage guides, which go where the others did not
         (along the hair volume's walls, e.g. its front edge by the face).
-    smoothing_passes : int, default: 10
+    smoothing_passes : int, default: 30
         Passes of (1/4, 1/2, 1/4) smoothing of each guide's interior vertices after tracing
         (the field's voxel-scale jitter; roots and tips stay, nothing moves toward the head).
-        Ten passes are a Gaussian of about two steps: on the sample at ``full`` the held-out
-        orientation error is 0.2 degrees lower than with three, and a wave of 5 cm keeps
-        four fifths of its amplitude.
+        Thirty passes are a Gaussian of about four steps (1 cm): on the sample at ``full`` the
+        held-out orientation error is 18.45 degrees with 3 passes, 18.27 with 10, 18.07
+        with 30, and lower with 30 than with 10 on all five test cases (curly included);
+        a wave of 5 cm keeps half its amplitude, F1 at 2 mm drops by 0.01 to 0.03.
+    tip_hook_length : float, default: 0.04
+        Stretch at a guide's tip, metres, in which it may not hook: it is cut before its
+        first step there that turns more than ``tip_hook_degrees`` from the guide's
+        direction just before the stretch. Where the hair volume ends, the direction
+        field bends along its boundary (on G's underside the texture lies in a tangent
+        plane that faces down), and a tip that follows it shows as a horizontal fringe
+        below the hair that no photo has. 0: no cut.
+    tip_hook_degrees : float, default: 25
     max_slide_degrees : float, default: 15
         At the hair volume's boundary a guide slides along it when that turns it by less
         than this (the field grazes the boundary), else it ends there; 0: it always ends.
@@ -104,7 +114,9 @@ class GuidesParams:
     coverage_slide_degrees: float = 45.0
     max_slide_degrees: float = 15.0
     max_floor_slide_degrees: float = 15.0
-    smoothing_passes: int = 10
+    smoothing_passes: int = 30
+    tip_hook_length: float = 0.04
+    tip_hook_degrees: float = 25.0
     seed: int = 0
 
 
@@ -200,6 +212,59 @@ def blue_noise_samples(mesh, count: int, rng: np.random.Generator, candidates: i
     alive = _eliminate(count, pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64),
                        pair_weight, len(pool))
     return pool[alive], faces[alive]
+
+
+@njit(cache=True)
+def _unhooked_counts(points, offsets, reach, cos_max):
+    """Vertices each strand keeps when cut before its first hook at the tip."""
+    strands = len(offsets) - 1
+    counts = np.empty(strands, np.int64)
+    for s in range(strands):
+        start, n = offsets[s], offsets[s + 1] - offsets[s]
+        counts[s] = n
+        window = n - reach - 1                 # the stretch's first vertex
+        if window < 2:
+            continue
+        rx = points[start + window, 0] - points[start + window - 2, 0]
+        ry = points[start + window, 1] - points[start + window - 2, 1]
+        rz = points[start + window, 2] - points[start + window - 2, 2]
+        norm = math.sqrt(rx * rx + ry * ry + rz * rz)
+        if norm < 1e-12:
+            continue
+        for j in range(window, n - 1):
+            sx = points[start + j + 1, 0] - points[start + j, 0]
+            sy = points[start + j + 1, 1] - points[start + j, 1]
+            sz = points[start + j + 1, 2] - points[start + j, 2]
+            length = math.sqrt(sx * sx + sy * sy + sz * sz)
+            if length > 1e-12 and (rx * sx + ry * sy + rz * sz) < cos_max * norm * length:
+                counts[s] = j + 1
+                break
+    return counts
+
+
+def cut_tip_hooks(strands: Strands, reach_steps: int, max_degrees: float) -> Strands:
+    """Each strand cut before its first step in the last ``reach_steps`` that turns by more
+    than ``max_degrees`` from the strand's direction (over two steps) just before them.
+
+    Parameters
+    ----------
+    strands : Strands
+    reach_steps : int
+        Steps at the tip that are tested (0: nothing is cut).
+    max_degrees : float
+
+    Returns
+    -------
+    Strands
+        The same strands, some shorter (each keeps at least the stretch before the tip).
+    """
+    if reach_steps <= 0 or not len(strands):
+        return strands
+    counts = _unhooked_counts(strands.points.astype(np.float64), strands.offsets.astype(np.int64),
+                              int(reach_steps), math.cos(math.radians(max_degrees)))
+    column = np.arange(strands.n_points) - np.repeat(strands.offsets[:-1], strands.counts)
+    keep = column < np.repeat(counts, strands.counts)
+    return Strands(strands.points[keep], np.concatenate([[0], np.cumsum(counts)]))
 
 
 def trace_guides(field, head, roots: np.ndarray, headings: np.ndarray, params: GuidesParams,
@@ -328,7 +393,8 @@ def grow_guides(field, head, params: GuidesParams):
                                                params, rng)
         polylines += extra
         normals = np.concatenate([normals, extra_normals])
-    strands = Strands.from_list(polylines)
+    strands = cut_tip_hooks(Strands.from_list(polylines),
+                            int(round(params.tip_hook_length / params.step)), params.tip_hook_degrees)
     if params.smoothing_passes > 0:
         strands = smooth_strands(strands, params.smoothing_passes, head, params.head_margin)
     valid = strands.lengths() >= params.min_length
@@ -340,7 +406,7 @@ def grow_guides(field, head, params: GuidesParams):
 class Guides(Stage):
     """Guide strands from blue-noise roots, integrated through the field."""
 
-    name, version = "guides", 3
+    name, version = "guides", 4
     inputs = ("field", "head")
     Params = GuidesParams
 

@@ -58,8 +58,9 @@ class RefineParams:
         ``paper``: share of a piece's planar wiggle the helix must explain to add detail.
     fade_vertices : int, default: 3
         ``paper``: vertices over which the detail fades in at segment ends and at the root.
-    inside_level : float, default: 0.35
-        ``paper``: occupancy above which a re-skinned vertex is in the hair volume.
+    pull_level : float, default: 0.0
+        ``paper``: a re-skinned vertex where the hair volume's occupancy is below this is
+        drawn back toward its nearest guide (0: never; as ``GrowParams.pull_level``).
     """
 
     enabled: bool = True
@@ -74,7 +75,7 @@ class RefineParams:
     max_radius: float = 0.01
     min_explained: float = 0.6
     fade_vertices: int = 3
-    inside_level: float = 0.35
+    pull_level: float = 0.0
 
 
 def smooth_strands(strands: Strands, passes: int, head, head_margin: float) -> Strands:
@@ -144,14 +145,14 @@ def refine_hair(hair: SkinnedHair, field, head, params: RefineParams):
     stats["mean_detail_mm"] = round(float(np.linalg.norm(displacement, axis=1).mean() * 1000), 4)
     yield Progress(0.5, f"{stats['pieces_fitted']} helix pieces; skinning the fill again")
     filled = skin_strands(guides, hair.binding, head, params.head_margin, field.occupancy,
-                          params.inside_level)
+                          params.pull_level)
     return hair.with_guides(guides, filled, stats)
 
 
 class Refine(Stage):
     """Strand detail: piecewise helices (``paper``) or smoothing (``simple``)."""
 
-    name, version = "refine", 3
+    name, version = "refine", 4
     inputs = ("strands", "field", "head")
     Params = RefineParams
 

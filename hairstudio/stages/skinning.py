@@ -31,6 +31,8 @@ from hairstudio.stages.tracing import _gradient, _scalar
 
 #: Vertices over which a pull back into the hair volume fades along a filled strand.
 PULL_REACH = 5
+#: Most pushes out of the head's margin per filled vertex.
+PUSH_ROUNDS = 4
 
 
 @dataclass(eq=False)
@@ -305,8 +307,12 @@ def skin_kernel(points, counts, frames, roots, guide_index, weight, head_distanc
                 v0 += t * (points[nearest, i, 0] - v0)
                 v1 += t * (points[nearest, i, 1] - v1)
                 v2 += t * (points[nearest, i, 2] - v2)
-            d = _scalar(head_distance, head_origin, head_spacing, v0, v1, v2, 1.0)
-            if d < head_margin:
+            # A few pushes: one along the grid's gradient can fall short where the head curves
+            # (by the ear, the neck).
+            for _ in range(PUSH_ROUNDS):
+                d = _scalar(head_distance, head_origin, head_spacing, v0, v1, v2, 1.0)
+                if d >= head_margin:
+                    break
                 gx, gy, gz = _gradient(head_distance, head_origin, head_spacing, v0, v1, v2, 1.0)
                 push = head_margin - d
                 v0 += push * gx

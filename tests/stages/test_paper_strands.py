@@ -20,7 +20,8 @@ from hairstudio.stages.field import DirectionField
 from hairstudio.stages.graph import (FINAL_NODE, GRAPH, STRANDS_NODES, preset_params,
                                      strands_method_overrides)
 from hairstudio.stages.grow import GrowParams, fill_from_guides
-from hairstudio.stages.guides import Guides, GuidesParams, blue_noise_samples, grow_guides
+from hairstudio.stages.guides import (Guides, GuidesParams, blue_noise_samples, cut_tip_hooks,
+                                      grow_guides)
 from hairstudio.stages.helix import fit_helix
 from hairstudio.stages.laplace import conjugate_gradients, grid_laplacian, solve_smooth_field
 from hairstudio.stages.mask_constraint import Constrain, ConstrainParams, MaskTest, spread_moves
@@ -182,6 +183,26 @@ def test_blue_noise_roots_keep_a_minimum_spacing(head):
 
 # --- guides ----------------------------------------------------------------------------
 
+def test_a_hook_at_the_tip_is_cut_and_nothing_else():
+    step = 0.0025
+    down = np.array([0.0, -1.0, 0.0])
+    straight = step * np.arange(20)[:, None] * down
+    # Three last steps turned 80 degrees (a tip following the volume's floor).
+    sideways = np.array([math.sin(math.radians(80)), -math.cos(math.radians(80)), 0.0])
+    hooked = np.concatenate([straight, straight[-1] + step * np.arange(1, 4)[:, None] * sideways])
+    # The same turn 15 steps before the tip: a bend, not a hook at the tip.
+    bent = np.concatenate([straight[:8], straight[7] + step * np.arange(1, 16)[:, None] * sideways])
+    # A gentle 2-degree-per-step curve turns 20 degrees in 10 steps: kept.
+    angles = np.radians(2.0 * np.arange(20))
+    curve = step * np.cumsum(np.stack([np.sin(angles), -np.cos(angles), 0 * angles], axis=1), axis=0)
+    strands = Strands.from_list([straight, hooked, bent, curve, straight[:4]])
+    cut = cut_tip_hooks(strands, reach_steps=10, max_degrees=25.0)
+    assert cut.counts.tolist() == [20, 20, 23, 20, 4]
+    assert np.array_equal(cut.points[:20], strands.points[:20])
+    assert np.array_equal(cut.points[cut.offsets[1]:cut.offsets[2]], straight.astype(np.float32))
+    assert cut_tip_hooks(strands, reach_steps=0, max_degrees=25.0) is strands
+
+
 def test_guides_start_on_the_scalp_stay_in_the_hair_and_off_the_head(guides, field, head):
     import igl
 
@@ -198,9 +219,9 @@ def test_guides_start_on_the_scalp_stay_in_the_hair_and_off_the_head(guides, fie
     assert head.signed_distance(points[~roots]).min() > GUIDES.head_margin - 5e-4
     assert field.occupancy.sample(points[~roots]).min() >= 0.5 * GUIDES.inside_level - 1e-4
     # Steps are one step long (the coverage guides' first link joins a backward trace to the
-    # scalp and may be longer).
+    # scalp and may be longer; smoothing shortens the bent ones a little).
     step = np.linalg.norm(np.diff(points, axis=0), axis=1)[~roots[1:]]
-    assert np.median(step) == pytest.approx(GUIDES.step, rel=0.01)
+    assert np.median(step) == pytest.approx(GUIDES.step, rel=0.03)
 
 
 def test_coverage_guides_reach_hair_the_scalp_guides_miss(field, head):
@@ -394,7 +415,8 @@ def test_refine_carries_the_detail_to_the_fill_and_no_refine_passes_through(guid
     assert np.array_equal(refined.strands.counts, hair.strands.counts)
     assert refined.detail is not None and refined.detail["segments"] >= len(hair.guides)
     # Re-skinning the unchanged guides gives the fill back: the detail is all that moves it.
-    again = skin_strands(hair.guides, hair.binding, head, occupancy=field.occupancy)
+    again = skin_strands(hair.guides, hair.binding, head, occupancy=field.occupancy,
+                         inside_level=GrowParams().pull_level)
     fill = hair.strands.subset(np.arange(len(hair.guides), len(hair.strands)))
     assert np.abs(again.points - fill.points).max() < 1e-6
     assert np.array_equal(refined.strands.roots, hair.strands.roots)

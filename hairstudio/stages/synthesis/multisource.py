@@ -228,6 +228,7 @@ def blend_and_solve(per_view: np.ndarray, alpha: np.ndarray, poisson: ScreenedPo
     anchor = np.einsum("it,itc->tc", alpha, per_view)
     choice = np.empty(per_view.shape[1], np.int64)
     choose_gradient_sources(poisson.neighbours, alpha, per_view, in_source, prefer_sources, choice)
+    yield
     rhs = poisson.rhs(anchor, per_view, choice)
     solution = yield from poisson.solve(rhs, start, iterations)
     return np.clip(solution, 0.0, 255.0).astype(np.float32)
@@ -345,6 +346,8 @@ def synthesize_texture(surface, capture, masks: dict, cameras: dict, head,
         with phases("initialise"):
             colour = (initial_texture(sources, texel_xyz) if previous is None
                       else upsampled_texture(previous, valid))
+        yield Progress(done_work / total_work, f"{label}: initialising")
+        with phases("initialise"):
             nnf, angle, scale, fixed = _initial_field(layout, sources, cameras, names, previous,
                                                       entry_texel, settings.seed + 7919 * scale_index)
             weights = (layout.pixel_texels > 0).astype(np.float32)

@@ -318,6 +318,7 @@ def patch_layout_steps(vertices, normals, faces, texel_xyz, texel_normal, pixel_
     texel_start, entry_vertex, entry_ab, entry_gamma = yield from texel_patch_entries(
         texel_xyz, texel_normal, vertices, frames, pixel_size, patch_size)
     entry_texel = np.repeat(np.arange(len(texel_xyz), dtype=np.int32), np.diff(texel_start))
+    yield
     vertex_start, vertex_entries = _group_by_vertex(entry_vertex, len(vertices))
     yield
     entry_pixel = _pixel_of_entries(entry_ab, patch_size)
@@ -327,6 +328,7 @@ def patch_layout_steps(vertices, normals, faces, texel_xyz, texel_normal, pixel_
                                minlength=len(vertices) * patch_size ** 2)
     yield
     neighbour_start, neighbours, adjacency = one_ring(np.asarray(faces), len(vertices))
+    yield
     order = ring_scan_order(vertices, adjacency)
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
