@@ -180,6 +180,7 @@ class Synthesize(Stage):
             result = yield from synthesize_texture(surface, inputs["capture"], inputs["masks"],
                                                    inputs["cameras"], inputs["head"],
                                                    params.settings())
+            yield Progress(1.0, "filling the atlas' gutters")
             color = surface.fill_gutters(result.colour)
             texture = HairTexture(color, surface.valid.copy(), result.seen, "synthesis",
                                   result.seconds)

@@ -400,6 +400,7 @@ def synthesize_texture(surface, capture, masks: dict, cameras: dict, head,
         done_work += work[scale_index]
         previous = ScaleState(colour, valid, layout.vertices, layout.frames, nnf, angle, scale)
         seconds[label] = time.perf_counter() - started
+    yield Progress(1.0, "the texture's image")
     seen = np.zeros(finest.valid.shape, bool)
     seen[finest.valid] = sources.texel_seen.any(axis=0)
     share = {name: float(sources.texel_in_source[i].mean()) for i, name in enumerate(names)}
