@@ -67,9 +67,10 @@ class GrowParams:
     pull_level : float, default: 0.0
         ``paper``: a filled vertex where the hair volume's occupancy is below this is drawn
         back toward its nearest guide (0: never). Off by default: the pull bends the fill
-        where the guides' blend crosses the volume's edge (on the sample at ``full``,
-        0.35 gave 0.1 to 0.2 degrees more held-out orientation error on every test case,
-        and F1 no better); the mask constraint and the head's margin still hold.
+        where the guides' blend crosses the volume's edge (at ``full``, 0.35 gave 0.18
+        degrees more held-out orientation error on the long test case, 0.01 on the
+        straight one, and F1 no better); the mask constraint and the head's margin still
+        hold.
     """
 
     strand_count: int = 30_000

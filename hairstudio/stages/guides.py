@@ -80,7 +80,7 @@ class GuidesParams:
         Thirty passes are a Gaussian of about four steps (1 cm): on the sample at ``full`` the
         held-out orientation error is 18.45 degrees with 3 passes, 18.27 with 10, 18.07
         with 30, and lower with 30 than with 10 on all five test cases (curly included);
-        a wave of 5 cm keeps half its amplitude, F1 at 2 mm drops by 0.01 to 0.03.
+        a wave of 5 cm keeps half its amplitude, F1 at 2 mm drops by up to 0.03.
     tip_hook_length : float, default: 0.04
         Stretch at a guide's tip, metres, in which it may not hook: it is cut before its
         first step there that turns more than ``tip_hook_degrees`` from the guide's

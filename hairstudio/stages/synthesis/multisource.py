@@ -328,6 +328,7 @@ def synthesize_texture(surface, capture, masks: dict, cameras: dict, head,
             with phases("flow"):
                 nearest = flow_tree.query(level.vertices)[1]
                 frames = turned_frames(level.normals, tensors[nearest])
+        yield Progress(done_work / total_work, f"{label}: patches")
         layout = yield from _timed_steps(
             patch_layout_steps(level.vertices, level.normals, level.faces, texel_xyz,
                                texel_normal, pixel_size, settings.patch_size, frames),

@@ -175,7 +175,7 @@ def _group_by_vertex(entry_vertex, n_vertices):
 
 
 def texel_patch_entries(texel_xyz, texel_normal, vertices, frames, pixel_size: float,
-                        patch_size: int, chunk: int = 100_000):
+                        patch_size: int, chunk: int = 50_000):
     """The (texel, vertex) pairs of texels inside vertex patches.
 
     A generator: yields between chunks of ``chunk`` texels, returns the arrays.
@@ -206,6 +206,7 @@ def texel_patch_entries(texel_xyz, texel_normal, vertices, frames, pixel_size: f
     high = np.maximum(vertices.max(axis=0), texel_xyz.max(axis=0)) + reach
     dims = np.maximum(1, np.ceil((high - low) / reach).astype(np.int64))
     cell_start, members = _bucket_points(vertices, low, reach, dims)
+    yield
     count = np.zeros(len(texel_xyz), np.int64)
     max_offset = half_extent * pixel_size
     grid = (vertices, frames, cell_start, members, low, reach, dims, pixel_size, half_extent,
@@ -323,6 +324,7 @@ def patch_layout_steps(vertices, normals, faces, texel_xyz, texel_normal, pixel_
     yield
     entry_pixel = _pixel_of_entries(entry_ab, patch_size)
     on_grid = entry_pixel >= 0
+    yield
     pixel_texels = np.bincount(entry_vertex[on_grid].astype(np.int64) * patch_size ** 2
                                + entry_pixel[on_grid],
                                minlength=len(vertices) * patch_size ** 2)
