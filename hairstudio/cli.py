@@ -73,6 +73,12 @@ def display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+def _cmd_new(args) -> int:
+    from hairstudio.photos.cli import run_new
+
+    return run_new(args)
+
+
 def _cmd_demo(args) -> int:
     if args.headless is None and not display_available():
         print("hairstudio: no display for the window; running the headless demo into out/demo "
@@ -216,6 +222,10 @@ def build_parser() -> argparse.ArgumentParser:
     reconstruct.add_argument("-o", "--output", required=True, help="output folder")
     _add_reconstruct_options(reconstruct)
     reconstruct.set_defaults(func=_cmd_reconstruct)
+
+    from hairstudio.photos.cli import add_new_command
+
+    add_new_command(commands, _cmd_new)
 
     demo = commands.add_parser("demo", help="the window on the bundled sample (or --headless)")
     demo.add_argument("--headless", metavar="OUTDIR", default=None,

@@ -153,16 +153,46 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
         write_obj(staging / "hair.obj", strands)
         write_mesh(staging / "shape.ply", results["clip"])
         write_png(staging / "texture.png", results["synthesize"].color)
-        for view in capture.views:
-            preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.mesh,
+        for name, camera in preview_cameras(cameras, head).items():
+            preview = render_strands_shaded(strands, camera, head_mesh=head.mesh,
                                             width_px=STRAND_WIDTH_PX)
-            write_png(staging / f"preview_{view.name}.png", preview)
+            write_png(staging / f"preview_{name}.png", preview)
         (staging / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
         names = sorted(p.name for p in staging.iterdir() if p.name != "report.json") + ["report.json"]
         for name in names:
             os.replace(staging / name, out_dir / name)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+def preview_cameras(cameras: dict, head) -> dict:
+    """A camera for every input view and every standard view the input lacks.
+
+    A missing standard view gets the first input camera's scale and image size, with the
+    head's centre where that camera shows it (no roll), so a one- to three-view project
+    still has ``preview_front/back/left/right.png``.
+
+    Parameters
+    ----------
+    cameras : dict of str to Camera
+    head : HeadModel
+
+    Returns
+    -------
+    dict of str to Camera
+        The input views first, then the missing standard views.
+    """
+    from hairstudio.core.camera import STANDARD_VIEWS, Camera
+
+    result = dict(cameras)
+    first = next(iter(cameras.values()))
+    centre = head.centre
+    principal = first.project(centre[None])[0]
+    for name in STANDARD_VIEWS:
+        if name not in result:
+            result[name] = Camera.standard(name, first.pixels_per_metre, centre, first.width,
+                                           first.height, principal=principal)
+    return result
 
 
 def make_report(reconstruction: Reconstruction, capture, head, preset: str, total_seconds: float,
