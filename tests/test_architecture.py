@@ -8,7 +8,7 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parent.parent / "hairstudio"
 QT_MODULES = ("PyQt6", "PySide6", "qtpy", "pyvistaqt", "superqt", "PyQt5")
 # A layer may import the layers before it in this list, never those after it.
-LAYERS = ["core", "io", "head", "render", "database", "stages", "eval"]
+LAYERS = ["core", "io", "head", "render", "database", "stages", "photos", "eval"]
 
 
 def imported_modules(path: Path):

@@ -72,6 +72,10 @@ def install(window) -> None:
                                  "Open a project (.hairstudio) or a cameras.json",
                                  pixmap.SP_DialogOpenButton)
     menu.addAction(window.open_action)
+    window.new_action = _action(window, "&New from photos...", lambda: _new_from_photos(window),
+                                "Ctrl+N", "A new project from one to four photos, with "
+                                "first-guess cameras and hair masks", pixmap.SP_FileIcon)
+    menu.insertAction(window.open_action, window.new_action)
     window.recent_menu = menu.addMenu("Open &recent")
     menu.addAction(_action(window, "Open the &sample", lambda: files.open_path(window, files.sample()),
                            tip="Open the bundled sample photos"))
@@ -181,6 +185,12 @@ def install(window) -> None:
     toolbar.addWidget(window.preset_box)
     toolbar.addSeparator()
     toolbar.addAction(window.export_action)
+
+
+def _new_from_photos(window) -> None:
+    from hairstudio.gui import new_project_dialog
+
+    new_project_dialog.start(window)
 
 
 def _brush(window, step: int) -> None:

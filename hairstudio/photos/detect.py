@@ -138,8 +138,22 @@ class Detector:
         (H, W) float32 in [0, 1]
         """
         height, width = rgb.shape[:2]
-        if self._networks is None:
-            return _person_by_grabcut(rgb).astype(np.float32)
+        if self._networks is not None:
+            try:
+                return self._segment_person(rgb)
+            except cv2.error as error:
+                self._give_up_models(error)
+        return _person_by_grabcut(rgb).astype(np.float32)
+
+    def _give_up_models(self, error: cv2.error) -> None:
+        """A model failed while running: the Haar fallback from now on, with a warning."""
+        self._networks = None
+        reason = str(error).strip().splitlines()[-1] if str(error).strip() else "cv2.error"
+        self.warnings.append(f"the face and person models failed to run ({reason}); using "
+                             "OpenCV's Haar cascades instead (rougher guesses)")
+
+    def _segment_person(self, rgb: np.ndarray) -> np.ndarray:
+        height, width = rgb.shape[:2]
         segmenter = self._networks[2]
         small = cv2.resize(rgb, (_SEGMENTER_SIZE, _SEGMENTER_SIZE), interpolation=cv2.INTER_AREA)
         segmenter.setInput(cv2.dnn.blobFromImage(small.astype(np.float32) / 255.0))
@@ -154,8 +168,14 @@ class Detector:
         ----------
         rgb : (H, W, 3) uint8
         """
-        if self._networks is None:
-            return _haar_face(rgb)
+        if self._networks is not None:
+            try:
+                return self._model_face(rgb)
+            except cv2.error as error:
+                self._give_up_models(error)
+        return _haar_face(rgb)
+
+    def _model_face(self, rgb: np.ndarray) -> Face | None:
         box, score, eyes = self._detect(rgb)
         if score < DETECTION_SCORE:
             return None

@@ -137,6 +137,11 @@ def settle_views(photos: list[PhotoGuess], views: list[str] | None, head) -> Non
         if photo.view is None:
             scale = _scale_for(photo, scale_per_row)
             photo.view = view_without_face(photo.rgb, photo.person, scale)
+    check_distinct_views(photos)
+
+
+def check_distinct_views(photos: list[PhotoGuess]) -> None:
+    """Raise InputError naming the second of two photos of the same view."""
     seen: dict[str, Path] = {}
     for photo in photos:
         if photo.view in seen:
@@ -182,6 +187,41 @@ def guess_masks(photos: list[PhotoGuess], head, hair_length: str) -> None:
             photo.warnings.append(f"{photo.path.name}: found no hair; paint it with the Hair brush")
 
 
+def guess_views(paths, views=None, detector: Detector | None = None, head=None,
+                working_size: int = WORKING_SIZE) -> list[PhotoGuess]:
+    """Read the photos and settle their views (quick: no camera or mask yet).
+
+    Parameters are those of :func:`analyse_photos`.
+    """
+    detector = detector or Detector()
+    head = head or HeadModel.reference()
+    photos = look_at_photos(paths, detector, working_size)
+    if views is not None and len(views) != len(photos):
+        raise InputError(None, f"{len(views)} views named for {len(photos)} photos")
+    settle_views(photos, list(views) if views is not None else None, head)
+    for photo in photos:
+        photo.warnings[:0] = detector.warnings
+    return photos
+
+
+def complete_guesses(photos: list[PhotoGuess], hair_length: str = "medium", head=None) -> None:
+    """Cameras and masks for photos whose views are settled (:func:`guess_views`).
+
+    A caller that changed a photo's ``view`` (the window's dialog) calls this after.
+
+    Raises
+    ------
+    InputError
+        Two photos of the same view, or an unknown hair length.
+    """
+    if hair_length not in HAIR_REACH:
+        raise InputError(None, f"--hair-length: expected one of {', '.join(HAIR_REACH)}")
+    check_distinct_views(photos)
+    head = head or HeadModel.reference()
+    guess_cameras(photos, head)
+    guess_masks(photos, head, hair_length)
+
+
 def analyse_photos(paths, views=None, hair_length: str = "medium",
                    detector: Detector | None = None, head=None,
                    working_size: int = WORKING_SIZE) -> list[PhotoGuess]:
@@ -206,18 +246,9 @@ def analyse_photos(paths, views=None, hair_length: str = "medium",
     list of PhotoGuess
         In the order of ``paths``.
     """
-    if hair_length not in HAIR_REACH:
-        raise InputError(None, f"--hair-length: expected one of {', '.join(HAIR_REACH)}")
-    detector = detector or Detector()
     head = head or HeadModel.reference()
-    photos = look_at_photos(paths, detector, working_size)
-    if views is not None and len(views) != len(photos):
-        raise InputError(None, f"{len(views)} views named for {len(photos)} photos")
-    settle_views(photos, list(views) if views is not None else None, head)
-    guess_cameras(photos, head)
-    guess_masks(photos, head, hair_length)
-    for photo in photos:
-        photo.warnings[:0] = detector.warnings
+    photos = guess_views(paths, views, detector, head, working_size)
+    complete_guesses(photos, hair_length, head)
     return photos
 
 
