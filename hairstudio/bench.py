@@ -171,12 +171,19 @@ def format_synthesis(runs: dict, sizes: list) -> str:
 
 
 def run_benchmark(presets, output, texture_sizes=()) -> int:
-    """Run the presets in order, print the table and each run's mask IoU."""
+    """Time ``new`` on four 12-megapixel photos, then run the presets in order; print the
+    table and each run's mask IoU."""
+    from hairstudio.photos.benchmark import bench_new_project
+
+    new = bench_new_project(Path(output) / "new")
+    print(f"new: four {new['megapixels']:.0f}-megapixel photos in {new['seconds']:.1f} s "
+          f"(views {', '.join(new['views'])})")
     runs = {}
     for preset in presets:
         runs[preset] = bench_preset(preset, Path(output) / preset)
     sizes = bench_texture_sizes(texture_sizes) if texture_sizes else []
-    print(format_table(runs))
+    if runs:
+        print(format_table(runs))
     for preset, run in runs.items():
         report = run["report"]
         ious = ", ".join(f"{name} {view['iou']:.3f}" for name, view in report["views"].items())

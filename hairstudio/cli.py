@@ -253,7 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
     make_sample.set_defaults(func=_cmd_make_sample)
 
     bench = commands.add_parser("bench", help="time every stage on the bundled sample")
-    bench.add_argument("--presets", nargs="+", default=["full", "preview"], choices=("full", "preview"))
+    bench.add_argument("--presets", nargs="*", default=["full", "preview"], choices=("full", "preview"),
+                       help="presets to run after timing `new` (none: `new` only)")
     bench.add_argument("-o", "--output", default="bench-out", help="folder for the runs' outputs")
     bench.add_argument("--texture-sizes", nargs="*", type=int, default=[], metavar="S",
                        help="also time the texture synthesis alone at these texture sizes "

@@ -3,8 +3,10 @@
 The face-landmark model's 468 points have no published 3D positions on *our* head, and
 hand-placed ones (eye corners, nose tip, ...) disagree with where the model puts them by
 several millimetres (on the bundled sample the hand-placed set made the fitted head 12 %
-too small). So the head itself is shown to the model: the bare reference head, shaded in
-a skin tone on grey, is rendered from the front at three sizes; the model's points are
+too small). So the head itself is shown to the model: the bare reference head, drawn by
+the project's renderer (skin tone, studio grey), bare and wearing four database hairstyles and their mirror images
+(:data:`CALIBRATION_STYLES`: hair around a face moves the model's points), is rendered from
+the front at three sizes; the model's points are
 taken back through the known camera onto the head's surface and averaged. The points of
 the face's outline (they slide over the cheek as the head turns) are left out.
 ``tools/calibrate-landmarks.py`` writes the result into ``resources/models/``.
@@ -13,6 +15,7 @@ the face's outline (they slide over the cheek as the head turns) are left out.
 from __future__ import annotations
 
 import functools
+import itertools
 import json
 from pathlib import Path
 
@@ -21,14 +24,33 @@ import numpy as np
 from hairstudio.core.camera import Camera
 from hairstudio.photos.detect import Detector
 from hairstudio.photos.mask_guess import FACE_OVAL
-from hairstudio.render import render_mesh_depth, render_mesh_shaded
+from hairstudio.core.strands import Strands
+from hairstudio.render import render_mesh_depth, render_strands_shaded
 from hairstudio.resources import RESOURCES
 
 #: The calibrated landmarks: ``{"indices": [...], "points": [[x, y, z], ...]}``, metres.
 LANDMARKS_FILE = RESOURCES / "models" / "head_landmarks.json"
 
-SKIN = (224, 172, 140)
-BACKGROUND = (200, 204, 208)
+
+
+#: Database hairstyles the head wears while calibrating (besides none): a buzz cut, a
+#: chin-length bob over the ears, a short cut with a fringe, short sides.
+CALIBRATION_STYLES = ("proc-000", "proc-001", "proc-004", "proc-006")
+
+
+def calibration_hair(head, strand_count: int = 3000) -> list:
+    """The hair the head wears while calibrating: none, then :data:`CALIBRATION_STYLES` and
+    their mirror images (left and right swapped, so that side partings do not turn the fit)."""
+    from hairstudio.database.procedural import grow_style
+    from hairstudio.database.styles import database_styles
+
+    entries = {entry.id: entry for entry in database_styles(8)}
+    hair = [Strands(np.zeros((0, 3), np.float32), np.zeros(1, np.int64))]
+    for name in CALIBRATION_STYLES:
+        strands = grow_style(head, entries[name].style, strand_count, seed=entries[name].seed)
+        mirrored = strands.points * np.array([-1.0, 1.0, 1.0], np.float32)
+        hair += [strands, Strands(mirrored, strands.offsets)]
+    return hair
 
 
 def calibrate_landmarks(head, scales=(1800.0, 2300.0, 2800.0), size: int = 800) -> dict:
@@ -43,15 +65,14 @@ def calibrate_landmarks(head, scales=(1800.0, 2300.0, 2800.0), size: int = 800) 
     detector = Detector()
     keep = np.setdiff1d(np.arange(468), np.array(FACE_OVAL))
     gathered = []
-    for scale in scales:
+    for scale, strands in itertools.product(scales, calibration_hair(head)):
         camera = Camera.standard("front", scale, (0.0, 0.0, 0.0), size, size,
                                  principal=((size - 1) / 2, (size - 1) / 2 - 0.04 * scale))
         depth = render_mesh_depth(head.mesh, camera)
-        image = render_mesh_shaded(head.mesh, camera, color=SKIN)
-        image[~np.isfinite(depth)] = BACKGROUND
+        image = render_strands_shaded(strands, camera, head_mesh=head.mesh)
         face = detector.face(image)
         if face is None:
-            raise RuntimeError(f"no face found on the reference head at scale {scale}")
+            continue
         pixels = face.landmarks[keep]
         rows = np.clip(np.round(pixels[:, 1]).astype(int), 0, size - 1)
         columns = np.clip(np.round(pixels[:, 0]).astype(int), 0, size - 1)

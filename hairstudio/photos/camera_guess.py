@@ -33,6 +33,11 @@ LANDMARK_INDICES = {
 #: ``(-sin yaw, 0, -cos yaw)``, so 0 is the front and +90 the subject's left side.
 VIEW_YAW = {"front": 0.0, "left": 90.0, "right": -90.0, "back": 180.0}
 
+#: A landmark fit within this many degrees of a standard view's yaw, or of no roll, snaps
+#: to it when the snapped fit's misfit is at most SNAP_TOLERANCE times the best one.
+SNAP_DEGREES = 6.0
+SNAP_TOLERANCE = 1.3
+
 #: Hair over the crown assumed when no view with a face measured it, metres.
 DEFAULT_HAIR_THICKNESS = 0.012
 
@@ -138,12 +143,14 @@ def unit_camera(name: str, yaw_degrees: float, width: int, height: int) -> Camer
                            direction=yaw_direction(yaw_degrees), principal=(0.0, 0.0))
 
 
-def similarity_fit(source: np.ndarray, target: np.ndarray):
+def similarity_fit(source: np.ndarray, target: np.ndarray, rotate: bool = True):
     """Least-squares 2D similarity ``target ~ scale * R @ source + shift`` (Umeyama 1991).
 
     Parameters
     ----------
     source, target : (N, 2) float64
+    rotate : bool, default: True
+        ``False``: no rotation (R the identity), only scale and shift.
 
     Returns
     -------
@@ -155,23 +162,27 @@ def similarity_fit(source: np.ndarray, target: np.ndarray):
     """
     mean_s, mean_t = source.mean(axis=0), target.mean(axis=0)
     centred_s, centred_t = source - mean_s, target - mean_t
-    covariance = centred_t.T @ centred_s / len(source)
-    u, sigma, vt = np.linalg.svd(covariance)
-    sign = np.diag([1.0, np.sign(np.linalg.det(u @ vt)) or 1.0])
-    rotation = u @ sign @ vt
     variance = (centred_s ** 2).sum() / len(source)
-    scale = float((sigma * np.diag(sign)).sum() / variance)
+    if rotate:
+        covariance = centred_t.T @ centred_s / len(source)
+        u, sigma, vt = np.linalg.svd(covariance)
+        sign = np.diag([1.0, np.sign(np.linalg.det(u @ vt)) or 1.0])
+        rotation = u @ sign @ vt
+        scale = float((sigma * np.diag(sign)).sum() / variance)
+    else:
+        rotation = np.eye(2)
+        scale = float((centred_s * centred_t).sum() / len(source) / variance)
     shift = mean_t - scale * rotation @ mean_s
     residual = target - (scale * source @ rotation.T + shift)
     return scale, rotation, shift, float(np.sqrt((residual ** 2).sum(axis=1).mean()))
 
 
 def robust_similarity_fit(source: np.ndarray, target: np.ndarray, rounds: int = 2,
-                          cutoff: float = 2.5):
+                          cutoff: float = 2.5, rotate: bool = True):
     """:func:`similarity_fit`, refitted without points ``cutoff`` times the median misfit away."""
     keep = np.ones(len(source), dtype=bool)
     for _ in range(rounds + 1):
-        scale, rotation, shift, rms = similarity_fit(source[keep], target[keep])
+        scale, rotation, shift, rms = similarity_fit(source[keep], target[keep], rotate)
         misfit = np.linalg.norm(target - (scale * source @ rotation.T + shift), axis=1)
         new_keep = misfit <= cutoff * max(np.median(misfit), 1e-9)
         if new_keep.sum() < 4 or (new_keep == keep).all():
@@ -211,21 +222,38 @@ def fit_face(face: Face, head_mesh, name: str, width: int, height: int,
     if face.landmarks is not None:
         indices, world = load_landmarks()
         pixels = face.landmarks[indices]
-        yaws = np.arange(yaw_range[0], yaw_range[1] + 1e-9, step_degrees)
+        # Whole multiples of the step (0 among them), then a finer look around the best.
+        yaws = step_degrees * np.arange(np.ceil(yaw_range[0] / step_degrees),
+                                        np.floor(yaw_range[1] / step_degrees) + 1)
     else:
         reference, detected = reference_landmarks(head_mesh), face_landmarks(face)
         world = np.array([reference[n] for n in detected])
         pixels = np.array([detected[n] for n in detected])
         yaws = [0.0]
-    best = None
-    for yaw in yaws:
+    def fit(yaw, rotate=True):
         unit = unit_camera(name, yaw, width, height)
-        scale, rotation, shift, rms = robust_similarity_fit(unit.project(world), pixels)
-        if scale <= 0:
-            continue
-        misfit = rms / scale
-        if best is None or misfit < best[0]:
-            best = (misfit, float(yaw), scale, rotation, shift)
+        scale, rotation, shift, rms = robust_similarity_fit(unit.project(world), pixels,
+                                                            rotate=rotate)
+        return (rms / scale if scale > 0 else np.inf), float(yaw), scale, rotation, shift
+
+    best = min((fit(yaw) for yaw in yaws), key=lambda result: result[0])
+    if face.landmarks is not None:
+        finer = best[1] + np.arange(-1.0, 1.01, 0.25) * step_degrees
+        finer = finer[(finer >= yaw_range[0]) & (finer <= yaw_range[1])]
+        best = min([best] + [fit(yaw) for yaw in finer], key=lambda result: result[0])
+        # Snap to the nominal yaw and to no roll when the fit is nearly as good there: the
+        # detector's points move a degree or two with the hair around the face, and photos
+        # taken squarely (as the README asks) are best guessed square, the views consistent.
+        nominal = min(VIEW_YAW.values(), key=lambda y: abs(y - best[1]))
+        if abs(best[1] - nominal) <= SNAP_DEGREES:
+            square = fit(nominal)
+            if square[0] <= SNAP_TOLERANCE * best[0]:
+                best = square
+        roll = np.degrees(np.arctan2(best[3][1, 0], best[3][0, 0]))
+        if abs(roll) <= SNAP_DEGREES:
+            level = fit(best[1], rotate=False)
+            if level[0] <= SNAP_TOLERANCE * best[0]:
+                best = level
     misfit, yaw, scale, rotation, shift = best
     camera = _camera_from_fit(name, yaw, width, height, scale, rotation, shift)
     roll = float(np.degrees(np.arctan2(rotation[1, 0], rotation[0, 0])))

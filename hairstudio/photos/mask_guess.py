@@ -27,6 +27,9 @@ FACE_OVAL = (10, 338, 297, 332, 284, 251, 389, 356, 454, 323, 361, 288, 397, 365
 #: Brow landmarks: the surely-not-hair face starts below the lower of them.
 BROWS = (105, 334)
 
+#: Radius of the closing that fills the gaps between strands in the mask, metres.
+CLOSING_METRES = 0.004
+
 #: Longest side GrabCut runs at, pixels (the mask is scaled back up to the photo).
 GRABCUT_SIZE = 640
 
@@ -94,9 +97,8 @@ def guess_hair_mask(rgb: np.ndarray, camera, head, person: np.ndarray,
     reference_face = on_head & ~(scalp_depth <= head_depth + 1e-3)
 
     def grown(mask, metres):
-        radius = max(1, int(round(metres * scale)))
-        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-        return cv2.dilate(mask.astype(np.uint8), kernel).astype(bool)
+        """``mask`` grown by ``metres`` (a distance transform: quick for any radius)."""
+        return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, 5) <= metres * scale
 
     scalp_far = cv2.distanceTransform((~scalp).astype(np.uint8), cv2.DIST_L2, 5) / scale
     person_grown = grown(person, 0.015 * height / scale)
@@ -109,8 +111,17 @@ def guess_hair_mask(rgb: np.ndarray, camera, head, person: np.ndarray,
     if float(camera.direction @ np.array([0.0, 0.0, -1.0])) > np.cos(np.radians(45.0)):
         labels[_below_the_chin(head, camera)] = cv2.GC_BGD
     hair = _grabcut(rgb, labels, iterations)
-    hair &= person_grown
+    # Solid like a painted mask: the gaps between strands (at the tips, at the hairline)
+    # closed, since the strands' mask constraint cuts every strand that leaves a mask.
+    hair = _closed(hair, max(1, int(round(CLOSING_METRES * scale))))
+    hair &= person_grown & ~(labels == cv2.GC_BGD) | (labels == cv2.GC_FGD)
     return _largest_components(hair) if hair.any() else hair
+
+
+def _closed(mask: np.ndarray, radius: int) -> np.ndarray:
+    """Morphological closing by a disc of ``radius`` pixels."""
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    return cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, kernel).astype(bool)
 
 
 def _below_the_chin(head, camera, chin_y: float = -0.10, neck_half_width: float = 0.045):
@@ -142,22 +153,31 @@ def _over_the_crown(person: np.ndarray, on_head: np.ndarray, scale: float,
     return region
 
 
-def _grabcut(rgb: np.ndarray, labels: np.ndarray, iterations: int) -> np.ndarray:
-    """GrabCut at most :data:`GRABCUT_SIZE` pixels on the longest side; the mask at full size."""
+def _grabcut(rgb: np.ndarray, labels: np.ndarray, iterations: int, margin: float = 0.08) -> np.ndarray:
+    """GrabCut in the box of the undecided pixels (grown by ``margin`` of its size), at most
+    :data:`GRABCUT_SIZE` pixels on its longest side; the mask at full size."""
+    hair = np.zeros(labels.shape, bool)
     if not ((labels == cv2.GC_PR_FGD) | (labels == cv2.GC_FGD)).any():
-        return np.zeros(labels.shape, bool)
-    height, width = labels.shape
+        return hair
+    rows, columns = np.nonzero(labels != cv2.GC_BGD)
+    pad = int(margin * max(np.ptp(rows), np.ptp(columns)))
+    top, bottom = max(0, rows.min() - pad), min(labels.shape[0], rows.max() + pad + 1)
+    left, right = max(0, columns.min() - pad), min(labels.shape[1], columns.max() + pad + 1)
+    box_labels = labels[top:bottom, left:right]
+    box_rgb = rgb[top:bottom, left:right]
+    height, width = box_labels.shape
     factor = min(1.0, GRABCUT_SIZE / max(height, width))
     size = (max(1, round(width * factor)), max(1, round(height * factor)))
-    small = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA) if factor < 1 else rgb
-    small_labels = cv2.resize(labels, size, interpolation=cv2.INTER_NEAREST) if factor < 1 else labels.copy()
+    small = cv2.resize(box_rgb, size, interpolation=cv2.INTER_AREA) if factor < 1 else box_rgb
+    small_labels = (cv2.resize(box_labels, size, interpolation=cv2.INTER_NEAREST) if factor < 1
+                    else box_labels.copy())
     models = np.zeros((1, 65)), np.zeros((1, 65))
     cv2.grabCut(np.ascontiguousarray(small[..., ::-1]), small_labels, None, *models, iterations,
                 cv2.GC_INIT_WITH_MASK)
     probability = ((small_labels == cv2.GC_FGD) | (small_labels == cv2.GC_PR_FGD)).astype(np.float32)
     if factor < 1:
         probability = cv2.resize(probability, (width, height), interpolation=cv2.INTER_LINEAR)
-    hair = probability >= 0.5
+    hair[top:bottom, left:right] = probability >= 0.5
     # Strong labels stay as they were given.
     hair[labels == cv2.GC_BGD] = False
     hair[labels == cv2.GC_FGD] = True

@@ -108,3 +108,27 @@ def test_views_from_names_and_option(tmp_path, anonymous_sample):
     assert (photo.view, photo.view_source) == ("back", "file name")
     photo, = analyse_photos([anonymous_sample[0]], views=["left"])
     assert (photo.view, photo.view_source) == ("left", "given")
+
+
+def test_reconstruction_from_the_guesses_alone(anonymous_sample, preview_run, tmp_path):
+    """The sample reconstructed from `new`'s guesses, against the run on the true cameras."""
+    from hairstudio.eval.masks import strand_mask_ious
+    from hairstudio.io.strand_formats import read_data
+
+    project, out = tmp_path / "project", tmp_path / "out"
+    assert main(["new", *map(str, anonymous_sample), "-o", str(project)]) == 0
+    assert main(["reconstruct", str(project / "cameras.json"), "-o", str(out), "--preset",
+                 "preview", "--seed", "3", "--quiet"]) == 0
+    guessed = json.loads((out / "report.json").read_text())["views"]
+    true = json.loads((preview_run / "report.json").read_text())["views"]
+    assert set(guessed) == set(true) == set(SAMPLE_VIEWS)
+    mean = lambda views: np.mean([views[v]["iou"] for v in SAMPLE_VIEWS])  # noqa: E731
+    # Each run's input-view IoU (its strands against its own masks, through its cameras).
+    assert mean(guessed) >= mean(true) - 0.03
+    # Stricter: the guessed run's strands against the true masks through the true cameras.
+    truth = read_cameras(sample_dir() / "cameras.json")
+    ious = strand_mask_ious(read_data(out / "hair.data"), {v.name: v.hair_mask for v in truth.views},
+                            truth.cameras, HeadModel.reference().mesh)
+    assert np.mean(list(ious.values())) >= mean(true) - 0.03
+    for side in ("front", "back", "left", "right"):
+        assert (out / f"preview_{side}.png").is_file()
