@@ -188,5 +188,7 @@ def run_benchmark(presets, output, texture_sizes=()) -> int:
         report = run["report"]
         ious = ", ".join(f"{name} {view['iou']:.3f}" for name, view in report["views"].items())
         print(f"{preset}: {report['strands']} strands, {report['points']} points; mask IoU {ious}")
-    print(format_synthesis(runs, sizes))
+    synthesis = format_synthesis(runs, sizes)
+    if synthesis:
+        print(synthesis)
     return 0

@@ -132,3 +132,20 @@ def test_reconstruction_from_the_guesses_alone(anonymous_sample, preview_run, tm
     assert np.mean(list(ious.values())) >= mean(true) - 0.03
     for side in ("front", "back", "left", "right"):
         assert (out / f"preview_{side}.png").is_file()
+
+
+def test_no_face_where_one_is_expected_is_a_warning(anonymous_sample):
+    photo, = analyse_photos([anonymous_sample[1]], views=["front"])  # the back, called front
+    assert photo.guess.method == "the silhouette (no face)"
+    assert any("no face found" in warning for warning in photo.warnings)
+    assert photo.hair_mask.any()
+
+
+def test_haar_fallback_when_the_models_do_not_load(monkeypatch):
+    from hairstudio.photos import detect
+
+    monkeypatch.setattr(detect, "_networks", lambda: (None, "a test says no"))
+    photo, = analyse_photos([wheel_photo("astronaut.png")])
+    assert photo.face is not None and photo.face.method == "haar" and photo.view == "front"
+    assert any("Haar" in warning and "a test says no" in warning for warning in photo.warnings)
+    assert photo.hair_mask.any()
