@@ -16,6 +16,7 @@ import threading
 import time
 from pathlib import Path
 
+from hairstudio.resources import sample_cameras
 from hairstudio.stages.graph import STAGE_ORDER
 
 
@@ -53,7 +54,6 @@ class RssSampler:
 
 def bench_preset(preset: str, out_dir: Path) -> dict:
     """Run the sample at ``preset``; returns seconds and peak RSS (bytes) per stage."""
-    from hairstudio.cli import sample_cameras
     from hairstudio.reconstruction import (load_database, load_inputs, make_report, run_pipeline,
                                            write_outputs)
     from hairstudio.stages.graph import build_pipeline
@@ -129,7 +129,6 @@ def bench_texture_sizes(sizes) -> list[dict]:
         Per size: ``size``, ``seconds``, ``peak`` (bytes, RSS during the stage), ``pause``
         (longest time between two progress reports) and ``texels`` (valid, finest scale).
     """
-    from hairstudio.cli import sample_cameras
     from hairstudio.core.pipeline import drain
     from hairstudio.reconstruction import load_database, load_inputs
     from hairstudio.stages.graph import build_pipeline

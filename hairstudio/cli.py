@@ -8,13 +8,7 @@ import sys
 from pathlib import Path
 
 from hairstudio.core.errors import InputError
-
-
-
-def sample_cameras() -> Path:
-    """The bundled sample's ``cameras.json``."""
-    from hairstudio.resources import sample_dir
-    return sample_dir() / "cameras.json"
+from hairstudio.resources import sample_cameras
 
 
 def _add_reconstruct_options(parser: argparse.ArgumentParser) -> None:

@@ -21,7 +21,7 @@ from hairstudio.core.errors import InputError
 from hairstudio.core.pipeline import StageEvent
 from hairstudio.eval.masks import STRAND_WIDTH_PX, mask_iou, strand_mask_ious
 from hairstudio.render import render_mesh_mask
-from hairstudio.stages.deform import mesh_mask_with_head
+from hairstudio.stages.shape.deform import mesh_mask_with_head
 from hairstudio.head import HeadModel
 from hairstudio.io.cameras_file import read_cameras
 from hairstudio.io.images import write_png
@@ -80,7 +80,7 @@ def write_debug(out_dir, reconstruction: Reconstruction) -> list:
 
     Returns the paths written.
     """
-    from hairstudio.stages.orient import render_direction_views
+    from hairstudio.stages.orientation.orient import render_direction_views
 
     folder = Path(out_dir) / "debug"
     folder.mkdir(parents=True, exist_ok=True)

@@ -25,6 +25,11 @@ def sample_dir() -> Path:
     return RESOURCES / "sample"
 
 
+def sample_cameras() -> Path:
+    """The bundled sample's ``cameras.json``."""
+    return sample_dir() / "cameras.json"
+
+
 def make_sample(directory: Path, strand_count: int = SAMPLE_STRANDS, size: int = SAMPLE_SIZE,
                 style=None, seed: int = SAMPLE_SEED, hair_color=HAIR_COLOUR) -> None:
     """Build a four-view case: a procedural hairstyle rendered by the project's renderer.

@@ -9,6 +9,7 @@ from PyQt6.QtWidgets import QComboBox, QLabel, QStyle, QToolBar
 
 from hairstudio.gui import files
 from hairstudio.gui.commands import push_preset
+from hairstudio.resources import sample_cameras
 from hairstudio.stages.graph import PRESETS
 
 TOOL_TIPS = {
@@ -73,7 +74,7 @@ def install(window) -> None:
                                  pixmap.SP_DialogOpenButton)
     menu.addAction(window.open_action)
     window.recent_menu = menu.addMenu("Open &recent")
-    menu.addAction(_action(window, "Open the &sample", lambda: files.open_path(window, files.sample()),
+    menu.addAction(_action(window, "Open the &sample", lambda: files.open_path(window, sample_cameras()),
                            tip="Open the bundled sample photos"))
     window.save_action = _action(window, "&Save", lambda: files.save(window), "Ctrl+S",
                                  "Save the project", pixmap.SP_DialogSaveButton)

@@ -14,6 +14,7 @@ from hairstudio.gui.main_window import MainWindow, _message_box
 from hairstudio.gui.runner import Runner
 from hairstudio.gui.state import AppState
 from hairstudio.gui.theme import apply_theme
+from hairstudio.resources import sample_cameras
 
 
 def application() -> QApplication:
@@ -49,7 +50,7 @@ def choose_start(state: AppState, ask) -> str | None:
             return str(crashed)
         state.release_autosave()
     recent = state.recent()
-    return recent[0] if recent else str(files.sample())
+    return recent[0] if recent else str(sample_cameras())
 
 
 def create_window(path=None, preset: str | None = None, state: AppState | None = None,

@@ -14,7 +14,7 @@ from PyQt6.QtCore import Qt, pyqtSignal
 from PyQt6.QtWidgets import (QFormLayout, QHBoxLayout, QLabel, QPushButton, QSlider, QVBoxLayout,
                              QWidget)
 
-from hairstudio.stages.cameras import CameraAdjustment
+from hairstudio.stages.inputs.cameras import CameraAdjustment
 
 #: field -> (label, minimum, maximum, slider steps per unit, tooltip)
 SLIDERS = {

@@ -16,12 +16,6 @@ from hairstudio.core.errors import InputError
 from hairstudio.io.project_file import SUFFIX
 
 
-def sample() -> Path:
-    from hairstudio.resources import sample_dir
-
-    return sample_dir() / "cameras.json"
-
-
 def load_session(path, runner, cache=None, **kwargs):
     """A session for a project or cameras.json; raises InputError."""
     from hairstudio.gui.session import Session
@@ -43,10 +37,7 @@ def open_path(window, path) -> bool:
         window.ask("warning", "Cannot open", str(error))
         return False
     window.set_session(session)
-    window.state.add_recent(path)
-    from hairstudio.gui import actions
-
-    actions.update_recent(window)
+    window.remember_recent(path)
     window.show_message(f"Opened {path}")
     return True
 
@@ -77,10 +68,7 @@ def save(window, ask: bool = False, path=None) -> bool:
         return False
     session.project_path = str(path)
     window.undo_stack.setClean()
-    window.state.add_recent(path)
-    from hairstudio.gui import actions
-
-    actions.update_recent(window)
+    window.remember_recent(path)
     window._update_title()
     window.show_message(f"Saved {path}")
     return True

@@ -145,6 +145,11 @@ class MainWindow(QMainWindow):
         actions.update_recent(self)
 
     # --- edits (each one undoable) -------------------------------------------------------
+    def remember_recent(self, path) -> None:
+        """Put ``path`` first in File > Open recent."""
+        self.state.add_recent(path)
+        actions.update_recent(self)
+
     def edit_params(self, node: str, params, text: str, merge_key=None) -> None:
         push_params(self.undo_stack, self.session, node, params, text, merge_key)
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from hairstudio.gui.layers import as_strands, is_mesh
 from hairstudio.render import render_mesh_mask, render_strands_mask
-from hairstudio.stages.cameras import adjusted_camera
+from hairstudio.stages.inputs.cameras import adjusted_camera
 
 #: Strands drawn into a photo overlay at most (a fixed subset: a photo is small on screen).
 OVERLAY_STRANDS = 1500
@@ -118,7 +118,7 @@ def adjust_pixels(pixels: np.ndarray, camera, adjustment) -> np.ndarray:
     """Where pixels of ``camera`` land under ``adjustment`` (the cameras stage's similarity).
 
     Goes through the world (unproject, then project with the adjusted camera), so it is the
-    stage's own :func:`~hairstudio.stages.cameras.adjusted_camera` and cannot disagree with it.
+    stage's own :func:`~hairstudio.stages.inputs.cameras.adjusted_camera` and cannot disagree with it.
     """
     pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
     origins, _ = camera.unproject(pixels)

@@ -18,7 +18,7 @@ from PyQt6.QtWidgets import (QAbstractSpinBox, QCheckBox, QComboBox, QDoubleSpin
                              QWidget)
 
 from hairstudio.gui.paramdocs import field_infos, float_decimals
-from hairstudio.gui.session import stage_title
+from hairstudio.gui.node_state import stage_title
 
 _GESTURES = itertools.count(1)
 GESTURE_GAP = 0.8

@@ -19,7 +19,7 @@ from PyQt6.QtWidgets import (QFrame, QGraphicsItem, QGraphicsPathItem, QGraphics
                              QGraphicsScene, QGraphicsView, QHBoxLayout, QLabel, QToolButton,
                              QVBoxLayout)
 
-from hairstudio.stages.cameras import CameraAdjustment
+from hairstudio.stages.inputs.cameras import CameraAdjustment
 
 TOOLS = ("navigate", "hair", "not_hair", "camera", "direction")
 STROKE_COLOURS = {"hair": QColor(90, 230, 120, 170), "not_hair": QColor(240, 80, 80, 170)}

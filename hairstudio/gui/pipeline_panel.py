@@ -8,7 +8,7 @@ from PyQt6.QtWidgets import (QHBoxLayout, QLabel, QListWidget, QListWidgetItem, 
                              QPushButton, QScrollArea, QSplitter, QVBoxLayout, QWidget)
 
 from hairstudio.gui.params_form import ParamsForm
-from hairstudio.gui.session import stage_title
+from hairstudio.gui.node_state import stage_title
 from hairstudio.gui.theme import STATE_COLOURS
 
 

@@ -10,88 +10,29 @@ answers with messages that :meth:`Session.on_message` turns into state and signa
 
 An edit changes params only; the cache keys then say which results are still valid, so an
 undo finds its earlier results at once without recomputing.
+
+This module holds the session's state, queries and edit commands; its runs are
+:mod:`hairstudio.gui.scheduler`'s, its files :mod:`hairstudio.gui.project`'s, and how a node
+is shown :mod:`hairstudio.gui.node_state`'s.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import time
-from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from hairstudio.core.pipeline import Pipeline, ResultCache
-from hairstudio.gui.engine import CACHE_CAPACITY, InlineRunner, RunRequest, next_run_id, plan_of
+from hairstudio.gui.engine import CACHE_CAPACITY, InlineRunner, RunRequest
+from hairstudio.gui.node_state import NodeState
+from hairstudio.gui.project import ProjectFiles
+from hairstudio.gui.scheduler import STARTUP_TARGETS, RunScheduling
 from hairstudio.gui.signals import Signal
-from hairstudio.stages.cameras import CameraAdjustment, adjusted_camera
-from hairstudio.stages.graph import GRAPH, STAGE_ORDER, build_pipeline, preset_params
-
-#: What the window runs on its own when it opens (quick, and shows the masks and cameras).
-STARTUP_TARGETS = ("segment", "cameras")
-#: Stage titles for people, with the paper's section.
-STAGE_TITLES = {
-    "segment": ("Segment", "4", "hair masks from the photos and your strokes"),
-    "cameras": ("Cameras", "4", "an orthographic camera per photo, with your adjustments"),
-    "retrieve": ("Retrieve", "4.1.1", "the database hairstyle that fits the masks best"),
-    "smooth": ("Smooth", "4.1.2", "a smooth closed hull of it, G_MC"),
-    "deform": ("Deform", "4.1.3", "G_MC bent to the masks, G_DEF"),
-    "clip": ("Clip", "4.1.4", "the outer hair surface G"),
-    "remesh": ("Remesh", "4.2.1", "uniform remesh and UV atlas of G"),
-    "synthesize": ("Synthesize", "4.2-4.3", "the hair texture on G"),
-    "orient": ("Orient", "4.4", "hair directions on G, your direction strokes"),
-    "field": ("Field", "4.4", "the 3D direction field in the hair volume"),
-    "guides": ("Guides", "4.5", "guide strands traced through the field"),
-    "grow": ("Grow", "4.5", "strands grown from the scalp"),
-    "refine": ("Refine", "4.6", "strand detail"),
-}
+from hairstudio.stages.inputs.cameras import CameraAdjustment, adjusted_camera
+from hairstudio.stages.graph import STAGE_ORDER, build_pipeline, preset_params
 
 
-def stage_title(node: str) -> tuple[str, str, str]:
-    """(title, paper section, what it does) of a node; a new stage gets its docstring's line."""
-    if node in STAGE_TITLES:
-        return STAGE_TITLES[node]
-    stage = GRAPH[node][0] if node in GRAPH else None
-    doc = (type(stage).__doc__ or "").strip().splitlines() if stage is not None else []
-    return (node.capitalize(), "", doc[0].replace("``", "") if doc else "")
-
-
-STATUS_LABELS = {"starting": "starting", "done": "up to date", "stale": "out of date",
-                 "queued": "waiting", "running": "running", "failed": "failed"}
-
-
-@dataclass(frozen=True)
-class NodeState:
-    """What the pipeline panel shows for one node.
-
-    Attributes
-    ----------
-    status : str
-        ``starting`` (the engine is not ready), ``done`` (up to date), ``stale`` (out of
-        date), ``queued``, ``running`` or ``failed``.
-    fraction : float
-        Progress of a running node, 0 to 1.
-    message : str
-        The running stage's last message, or the failure.
-    seconds : float or None
-        Time of the last computation of a node that is up to date.
-    """
-
-    status: str
-    fraction: float = 0.0
-    message: str = ""
-    seconds: float | None = None
-
-    @property
-    def label(self) -> str:
-        if self.status == "running":
-            return f"running {100 * self.fraction:.0f}%"
-        if self.status == "done" and self.seconds and self.seconds >= 0.05:
-            return f"up to date ({self.seconds:.1f} s)"
-        return STATUS_LABELS[self.status]
-
-
-class Session:
+class Session(RunScheduling, ProjectFiles):
     """One reconstruction being edited.
 
     Parameters
@@ -314,223 +255,6 @@ class Session:
         """Mark a world point (or None): the photos show where it projects."""
         self.picked_point = None if point is None else np.asarray(point, dtype=np.float64)
         self.picked.emit(self.picked_point)
-
-    def run(self, targets=None) -> None:
-        """Bring ``targets`` (a node, nodes, or None for all) up to date, in the background."""
-        if isinstance(targets, str):
-            targets = (targets,)
-        targets = tuple(targets or ())
-        self.goal = targets or None
-        self._request(targets)
-
-    def cancel(self) -> None:
-        """Stop the running work; later edits re-run only the quick first stages."""
-        self._pending = None
-        self.goal = STARTUP_TARGETS
-        if self._active is not None:
-            self.cancel_requested_at = time.monotonic()
-            self.runner.cancel(self._active.run_id)
-
-    # --- runs ------------------------------------------------------------------------
-    def _rerun_after_edit(self, changed: list) -> None:
-        if self.goal is None:
-            targets = ()
-        else:
-            targets = tuple(dict.fromkeys(self.goal + tuple(changed)))
-            self.goal = targets
-        self._request(targets)
-
-    def _request(self, targets: tuple) -> None:
-        if self._active is None:
-            self._start(targets)
-            return
-        self._pending = _merge_targets(self._pending, targets)
-        keys = self.keys()
-        if any(self._active_keys[n] != keys[n] for n in self._plan):
-            # The running work is out of date: stop it; the restart recomputes from the edit.
-            self.runner.cancel(self._active.run_id)
-
-    def _start(self, targets: tuple) -> None:
-        keys = self.keys()
-        plan = plan_of(self.pipeline, targets)
-        if self.is_ready and all(keys[n] in self.pipeline.cache for n in plan):
-            self.states_changed.emit()
-            return  # nothing to compute: an undo lands here
-        request = RunRequest(next_run_id(), targets, self.all_params(),
-                             frozenset(self.pipeline.cache.keys()), self._preload(plan, keys))
-        self._active, self._active_keys, self._plan = request, keys, plan
-        self._running, self._progress = None, (0.0, "")
-        self._run_started_at = time.monotonic()
-        self.run_started.emit()
-        self.states_changed.emit()
-        self.runner.submit(self, request)
-
-    def _preload(self, plan: list, keys: dict) -> dict:
-        """Cached results the worker lost (a restart) and the plan still needs."""
-        worker_keys = getattr(self.runner, "worker_keys", None)
-        if worker_keys is None:
-            return {}
-        missing = [n for n in plan if keys[n] not in self.pipeline.cache]
-        needed = {dep for n in missing for dep in self.pipeline.nodes[n].bindings.values()
-                  if dep in self.pipeline.nodes}
-        return {keys[n]: self.pipeline.cache.get(keys[n]) for n in needed
-                if keys[n] in self.pipeline.cache and keys[n] not in worker_keys}
-
-    # --- messages from the runner ----------------------------------------------------
-    def on_message(self, message) -> None:
-        handler = getattr(self, f"_on_{message[0]}", None)
-        if handler is not None:
-            handler(*message[1:])
-
-    def _on_sources(self, keys: dict) -> None:
-        for name in ("capture", "head"):
-            if keys.get(name) != self.pipeline.sources[name].key:
-                self.log.emit(f"the engine's {name} differs from the window's", "warning")
-        self.pipeline.set_source("database", None, keys["database"])
-        self._keys = None
-        self.is_ready = True
-        self.ready.emit()
-        self.states_changed.emit()
-        self.result_ready.emit(self.selected)
-        if self._auto_start:
-            self._auto_start = False
-            self._request(STARTUP_TARGETS)
-
-    def _on_event(self, run_id: int, event) -> None:
-        if self._active is None or run_id != self._active.run_id:
-            return  # a cancelled run's last words
-        if event.seconds is not None:
-            if not event.cached:
-                self.seconds[event.node] = event.seconds
-                self.log.emit(f"{event.node}: done in {event.seconds:.2f} s", "info")
-            self._running = None
-        else:
-            if event.node != self._running:
-                self._running = event.node
-                if self.follow_run:
-                    self.select(event.node)
-            self._progress = (float(event.progress.fraction), event.progress.message)
-            if event.progress.preview is not None:
-                self.preview.emit(event.node, event.progress.preview)
-        self.states_changed.emit()
-
-    def _on_result(self, run_id: int, node: str, key: str, value) -> None:
-        self.pipeline.cache.put(key, value)
-        if key == self.keys()[node]:
-            self.result_ready.emit(node)
-        self.states_changed.emit()
-
-    def _on_failed(self, run_id: int, node, message: str, details: str) -> None:
-        if node is not None:
-            key = (self._active_keys if self._active and run_id == self._active.run_id
-                   else self.keys()).get(node)
-            self._failures[key] = message
-        self.log.emit(f"{node or 'run'} failed: {message}", "error")
-        if details:
-            self.log.emit(details.rstrip(), "detail")
-
-    def _on_done(self, run_id: int, status: str, worker_keys, stopped_at: float = 0.0) -> None:
-        if self._active is None or run_id != self._active.run_id:
-            return
-        self.stopped_at = stopped_at
-        seconds = time.monotonic() - self._run_started_at
-        self._active, self._running, self._plan = None, None, []
-        pending, self._pending = self._pending, None
-        self.log.emit(f"run {status} after {seconds:.1f} s", "info")
-        self.states_changed.emit()
-        self.run_finished.emit(status, seconds)
-        if pending is not None and status != "failed":
-            self._start(pending)
-
-    def _on_log(self, text: str) -> None:
-        self.log.emit(text, "info")
-
-    def _on_error(self, text: str) -> None:
-        self.log.emit(text, "error")
-
-    # --- project ---------------------------------------------------------------------
-    def save(self, path, extras: dict | None = None) -> None:
-        """Write the project file (atomically); raises InputError when it cannot."""
-        from hairstudio.io.project_file import write_project
-
-        write_project(path, self.capture, self.preset, self.all_params(), self.selected,
-                      self.params("segment").strokes, self.direction_strokes(), extras)
-
-    @classmethod
-    def open(cls, path, **kwargs) -> "Session":
-        """A session from a project file or a ``cameras.json``; raises InputError."""
-        from hairstudio.head import HeadModel
-        from hairstudio.io.cameras_file import read_cameras
-        from hairstudio.io.project_file import SUFFIX, dataclass_types, decode_params, read_project
-
-        path = Path(path)
-        if path.suffix != SUFFIX:
-            session = cls(read_cameras(path), HeadModel.reference(), **kwargs)
-            session._load_strokes_beside(path)
-            return session
-        project = read_project(path)
-        classes = {name: stage.Params for name, (stage, _) in GRAPH.items()}
-        types = dataclass_types(classes.values())
-        params, dropped = {}, []
-        for node, data in project.params.items():
-            if node in classes:
-                params[node], lost = decode_params(classes[node], data, types, f"params.{node}")
-                dropped += [f"{node}.{name}" for name in lost]
-        kwargs.setdefault("preset", project.preset)
-        session = cls(project.capture, HeadModel.reference(), params=params,
-                      project_path=str(path), **kwargs)
-        if project.selected in STAGE_ORDER:
-            session.selected = project.selected
-        session.extras = project.extras
-        if dropped:
-            session.log.emit(f"ignored parameters this version lacks: {', '.join(dropped)}", "warning")
-        return session
-
-    def _load_strokes_beside(self, cameras_json: Path) -> None:
-        """Take the strokes of a ``strokes.json`` next to ``cameras.json`` (the command line's)."""
-        from hairstudio.io.strokes_file import FILE_NAME, read_strokes
-
-        path = cameras_json.parent / FILE_NAME
-        if not path.is_file():
-            return
-        strokes = read_strokes(path, self.capture.names)
-        self.pipeline.set_params("segment", dataclasses.replace(
-            self.params("segment"), strokes=strokes.segment_strokes()))
-        if self.supports_direction_strokes:
-            self.pipeline.set_params("orient", dataclasses.replace(
-                self.params("orient"), strokes=strokes.direction_strokes()))
-        self._keys = None
-
-    def export(self, folder) -> dict:
-        """Write every output of ``reconstruct`` into ``folder``; needs every node up to date.
-
-        Returns the report. Raises InputError when a stage is not computed yet.
-        """
-        from hairstudio.core.errors import InputError
-        from hairstudio.io.project_file import strokes_of
-        from hairstudio.io.strokes_file import FILE_NAME, write_strokes
-        from hairstudio.reconstruction import Reconstruction, make_report, write_outputs
-
-        missing = [n for n in self.nodes if self.result(n) is None]
-        if missing:
-            raise InputError(None, f"run the pipeline first ({', '.join(missing)} not up to date)")
-        results = {n: self.result(n) for n in self.nodes}
-        reconstruction = Reconstruction(results, {n: self.seconds.get(n, 0.0) for n in self.nodes})
-        report = make_report(reconstruction, self.capture, self.head, self.preset,
-                             sum(reconstruction.seconds.values()), {"from": "hairstudio gui"})
-        write_outputs(folder, reconstruction, self.capture, self.head, report)
-        write_strokes(Path(folder) / FILE_NAME,
-                      strokes_of(self.params("segment").strokes, self.direction_strokes()))
-        return report
-
-
-def _merge_targets(first: tuple | None, second: tuple) -> tuple:
-    """Targets of both (an empty tuple means every node)."""
-    if first is None:
-        return second
-    if not first or not second:
-        return ()
-    return tuple(dict.fromkeys(first + second))
 
 
 def _hair_colour(capture) -> tuple:

@@ -104,7 +104,7 @@ def decode_value(data, types: Mapping[str, type], where: str = "") -> Any:
     if isinstance(data, list):
         return tuple(decode_value(v, types, where) for v in data)
     if isinstance(data, dict) and "__type__" in data:
-        kind = types.get(data["__type__"])
+        kind = types.get(data["__type__"]) or _moved_type(data["__type__"], types)
         if kind is None:
             raise InputError(None, f"{where}: unknown parameter type {data['__type__']!r}")
         values, _ = _decode_fields(kind, data.get("fields", {}), types, where)
@@ -112,6 +112,16 @@ def decode_value(data, types: Mapping[str, type], where: str = "") -> Any:
     if isinstance(data, dict):
         return {k: decode_value(v, types, where) for k, v in data.items()}
     return data
+
+
+def _moved_type(name, types: Mapping[str, type]) -> type | None:
+    """The one allowed type of the same class name, for a project written before its module
+    moved (``hairstudio.stages.cameras`` became ``hairstudio.stages.inputs.cameras``)."""
+    if not isinstance(name, str):
+        return None
+    qualname = name.rpartition(":")[2]
+    matches = {kind for key, kind in types.items() if key.rpartition(":")[2] == qualname}
+    return matches.pop() if len(matches) == 1 else None
 
 
 def _decode_fields(kind: type, data: Mapping, types, where: str):

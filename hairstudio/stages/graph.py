@@ -8,20 +8,20 @@ import hashlib
 import numpy as np
 
 from hairstudio.core.pipeline import Pipeline
-from hairstudio.stages.cameras import Cameras, CamerasParams
-from hairstudio.stages.clip import Clip, ClipParams
-from hairstudio.stages.deform import Deform, DeformParams
-from hairstudio.stages.field import Field, FieldParams
-from hairstudio.stages.grow import Grow, GrowParams
-from hairstudio.stages.guides import Guides, GuidesParams
-from hairstudio.stages.mask_constraint import Constrain, ConstrainParams
-from hairstudio.stages.orient import Orient, OrientParams
-from hairstudio.stages.refine import Refine, RefineParams
-from hairstudio.stages.remesh import Remesh, RemeshParams
-from hairstudio.stages.retrieve import Retrieve, RetrieveParams
-from hairstudio.stages.segment import Segment, SegmentParams
-from hairstudio.stages.smooth import Smooth, SmoothParams
-from hairstudio.stages.synthesize import Synthesize, SynthesizeParams
+from hairstudio.stages.inputs.cameras import Cameras, CamerasParams
+from hairstudio.stages.shape.clip import Clip, ClipParams
+from hairstudio.stages.shape.deform import Deform, DeformParams
+from hairstudio.stages.strands.field import Field, FieldParams
+from hairstudio.stages.strands.grow import Grow, GrowParams
+from hairstudio.stages.strands.guides import Guides, GuidesParams
+from hairstudio.stages.strands.mask_constraint import Constrain, ConstrainParams
+from hairstudio.stages.orientation.orient import Orient, OrientParams
+from hairstudio.stages.strands.refine import Refine, RefineParams
+from hairstudio.stages.surface.remesh import Remesh, RemeshParams
+from hairstudio.stages.shape.retrieve import Retrieve, RetrieveParams
+from hairstudio.stages.inputs.segment import Segment, SegmentParams
+from hairstudio.stages.shape.smooth import Smooth, SmoothParams
+from hairstudio.stages.surface.synthesize import Synthesize, SynthesizeParams
 
 PRESETS = ("preview", "full")
 #: ``--strands-method`` values: the paper's field, guides + skinned fill, helix detail and

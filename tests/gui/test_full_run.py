@@ -143,7 +143,7 @@ def test_save_close_and_reopen_give_the_same_state(finished, tmp_path, runner):
     session = window.session
     session.auto_run = False
     window.add_segment_stroke("front", "hair", [(30.0, 40.0), (35.0, 42.0)])
-    from hairstudio.stages.cameras import CameraAdjustment
+    from hairstudio.stages.inputs.cameras import CameraAdjustment
 
     window.edit_adjustment(CameraAdjustment("right", shift_v=-2.0, scale=1.01))
     session.run(("segment", "cameras"))

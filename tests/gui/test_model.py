@@ -11,11 +11,12 @@ import pytest
 from hairstudio.gui.paramdocs import field_docs, field_infos, float_decimals
 from hairstudio.gui.session import Session
 from hairstudio.gui.state import AppState
-from hairstudio.stages.cameras import CameraAdjustment
+from hairstudio.stages.inputs.cameras import CameraAdjustment
 from hairstudio.stages.graph import GRAPH
 
 QT_MODULES = ("PyQt6", "PySide6", "qtpy", "pyvistaqt", "PyQt5")
-QT_FREE = ("session", "engine", "signals", "layers", "overlays", "paramdocs", "state")
+QT_FREE = ("session", "scheduler", "project", "node_state", "engine", "signals", "layers",
+           "overlays", "paramdocs", "state")
 
 
 def test_the_window_model_runs_without_qt():
@@ -82,7 +83,7 @@ def test_every_parameter_has_a_tooltip():
 
 
 def test_field_docs_read_numpydoc():
-    from hairstudio.stages.segment import SegmentParams
+    from hairstudio.stages.inputs.segment import SegmentParams
 
     docs = field_docs(SegmentParams)
     assert docs["stroke_width"].startswith("int, default: 9")

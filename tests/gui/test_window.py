@@ -95,7 +95,7 @@ def test_the_camera_tool_draws_the_reference_head(window):
     view = window.photos.views()["front"]
     assert view._silhouette.isVisible()
     first = view._silhouette.path().boundingRect()
-    from hairstudio.stages.cameras import CameraAdjustment
+    from hairstudio.stages.inputs.cameras import CameraAdjustment
 
     window.session.preview_adjustment(CameraAdjustment("front", shift_u=10.0))
     moved = view._silhouette.path().boundingRect()

@@ -12,8 +12,8 @@ from hairstudio.io.cameras_file import read_cameras
 from hairstudio.io.project_file import (dataclass_types, decode_params, encode_params,
                                         read_project, write_project)
 from hairstudio.io.strokes_file import parse_strokes
-from hairstudio.stages.cameras import CameraAdjustment, CamerasParams
-from hairstudio.stages.segment import SegmentParams
+from hairstudio.stages.inputs.cameras import CameraAdjustment, CamerasParams
+from hairstudio.stages.inputs.segment import SegmentParams
 
 STROKES = (("front", "hair", ((10.0, 20.5), (12.0, 22.0))), ("back", "not_hair", ((1.0, 2.0),)))
 ADJUSTMENTS = (CameraAdjustment("left", shift_u=3.5, scale=1.02, rotation_degrees=-1.5),)
@@ -39,6 +39,16 @@ def test_old_and_new_fields(capture):
     assert back == SegmentParams(stroke_width=3) and dropped == ["gone"]
     with pytest.raises(InputError, match="unknown parameter type"):
         decode_params(CamerasParams, {"adjustments": [{"__type__": "os:system", "fields": {}}]}, types)
+
+
+def test_params_written_before_the_stages_moved_still_open():
+    # Projects written before stages/ was grouped by section name the old modules.
+    types = dataclass_types([CamerasParams])
+    data = json.loads(json.dumps(encode_params(CamerasParams(ADJUSTMENTS))))
+    assert data["adjustments"][0]["__type__"] == "hairstudio.stages.inputs.cameras:CameraAdjustment"
+    data["adjustments"][0]["__type__"] = "hairstudio.stages.cameras:CameraAdjustment"
+    back, dropped = decode_params(CamerasParams, data, types)
+    assert back == CamerasParams(ADJUSTMENTS) and not dropped
 
 
 def test_a_project_holds_photos_cameras_strokes_and_params(tmp_path, capture):

@@ -16,9 +16,9 @@ from hairstudio.io.strand_formats import read_data
 from hairstudio.reconstruction import load_inputs
 from hairstudio.resources import sample_dir
 from hairstudio.stages.graph import build_pipeline, strands_method_overrides
-from hairstudio.stages.grow import grow_strands
-from hairstudio.stages.mask_constraint import MaskTest
-from hairstudio.stages.refine import smooth_strands
+from hairstudio.stages.strands.grow import grow_strands
+from hairstudio.stages.strands.mask_constraint import MaskTest
+from hairstudio.stages.strands.refine import smooth_strands
 
 
 def test_every_strand_stays_inside_every_input_mask(preview_run):
