@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from hairstudio.render import render_mesh_depth
-from hairstudio.stages.segment import _largest_components
+from hairstudio.stages.inputs.segment import _largest_components
 
 #: How far hair may reach from the scalp's outline in the image, metres, per hair length.
 HAIR_REACH = {"short": 0.10, "medium": 0.25, "long": 0.50}

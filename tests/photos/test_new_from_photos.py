@@ -15,7 +15,7 @@ from hairstudio.io.strokes_file import read_strokes
 from hairstudio.photos.camera_guess import reference_landmarks
 from hairstudio.photos.project import analyse_photos
 from hairstudio.resources import sample_dir
-from hairstudio.stages.segment import _stroke_image
+from hairstudio.stages.inputs.segment import _stroke_image
 
 from conftest import DATA, SAMPLE_VIEWS, wheel_photo
 
