@@ -60,3 +60,17 @@ def test_bad_files(tmp_path):
         with pytest.raises(InputError) as error:
             read_photo(tmp_path / name)
         assert name in str(error.value) and words in str(error.value)
+
+
+@pytest.mark.parametrize("suffix", ["png", "tiff"])
+def test_sixteen_bit_colour(tmp_path, suffix):
+    import cv2
+
+    values = np.zeros((80, 100, 3), np.uint16)
+    values[..., 2] = 65535  # red (OpenCV writes BGR)
+    values[..., 1] = 32896  # half green
+    cv2.imwrite(str(tmp_path / f"deep.{suffix}"), values)
+    photo = read_photo(tmp_path / f"deep.{suffix}")
+    assert photo.dtype == np.uint8
+    assert abs(int(photo[0, 0, 0]) - 255) <= 1 and abs(int(photo[0, 0, 1]) - 128) <= 1
+    assert photo[0, 0, 2] == 0
