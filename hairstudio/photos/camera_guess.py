@@ -34,7 +34,8 @@ LANDMARK_INDICES = {
 VIEW_YAW = {"front": 0.0, "left": 90.0, "right": -90.0, "back": 180.0}
 
 #: A landmark fit within this many degrees of a standard view's yaw, or of no roll, snaps
-#: to it when the snapped fit's misfit is at most SNAP_TOLERANCE times the best one.
+#: to it when the snapped fit's misfit is at most SNAP_TOLERANCE times the fit before
+#: (the yaw first, then the roll on the yaw kept).
 SNAP_DEGREES = 6.0
 SNAP_TOLERANCE = 1.3
 
@@ -230,6 +231,7 @@ def fit_face(face: Face, head_mesh, name: str, width: int, height: int,
         world = np.array([reference[n] for n in detected])
         pixels = np.array([detected[n] for n in detected])
         yaws = [0.0]
+
     def fit(yaw, rotate=True):
         unit = unit_camera(name, yaw, width, height)
         scale, rotation, shift, rms = robust_similarity_fit(unit.project(world), pixels,

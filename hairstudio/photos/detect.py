@@ -265,6 +265,7 @@ def _person_by_grabcut(rgb: np.ndarray, size: int = 320) -> np.ndarray:
     border = max(2, min(small.shape[:2]) // 40)
     labels[:border], labels[:, :border], labels[:, -border:] = (cv2.GC_BGD,) * 3
     models = np.zeros((1, 65)), np.zeros((1, 65))
+    cv2.setRNGSeed(0)  # GrabCut's k-means start: the same photo, the same silhouette
     cv2.grabCut(np.ascontiguousarray(small[..., ::-1]), labels, None, *models, 4,
                 cv2.GC_INIT_WITH_MASK)
     person = ((labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)).astype(np.uint8)

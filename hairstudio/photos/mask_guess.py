@@ -30,6 +30,9 @@ BROWS = (105, 334)
 #: Radius of the closing that fills the gaps between strands in the mask, metres.
 CLOSING_METRES = 0.004
 
+#: Seed of OpenCV's random generator before each GrabCut (its k-means start).
+GRABCUT_SEED = 0
+
 #: Longest side GrabCut runs at, pixels (the mask is scaled back up to the photo).
 GRABCUT_SIZE = 640
 
@@ -172,6 +175,9 @@ def _grabcut(rgb: np.ndarray, labels: np.ndarray, iterations: int, margin: float
     small_labels = (cv2.resize(box_labels, size, interpolation=cv2.INTER_NEAREST) if factor < 1
                     else box_labels.copy())
     models = np.zeros((1, 65)), np.zeros((1, 65))
+    # GrabCut starts its colour models by k-means on OpenCV's global random generator: seeded,
+    # the same photos give the same mask whatever ran before in the process.
+    cv2.setRNGSeed(GRABCUT_SEED)
     cv2.grabCut(np.ascontiguousarray(small[..., ::-1]), small_labels, None, *models, iterations,
                 cv2.GC_INIT_WITH_MASK)
     probability = ((small_labels == cv2.GC_FGD) | (small_labels == cv2.GC_PR_FGD)).astype(np.float32)
