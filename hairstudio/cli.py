@@ -164,6 +164,15 @@ def _cmd_database_show(args) -> int:
     return 0
 
 
+def _cmd_render(args) -> int:
+    from hairstudio.pictures import render_result
+
+    written = render_result(args.result_dir, args.output, args.turntable, args.frames, args.size)
+    what = f"a turntable of {args.frames} frames" if args.turntable else "front, left, back, right"
+    print(f"wrote {written} ({what})")
+    return 0
+
+
 def _cmd_evaluate(args) -> int:
     from hairstudio.eval.evaluate import EVALUATION_NAME, evaluate, format_report
 
@@ -257,6 +266,19 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--cameras", default=None, metavar="CAMERAS_JSON",
                           help="the capture's cameras.json (default: the one report.json names)")
     evaluate.set_defaults(func=_cmd_evaluate)
+
+    render = commands.add_parser(
+        "render", help="pictures of a result: four views, or a turntable (.gif, .mp4)",
+        description="The result's strands in their own colours (hair.ply's) over the reference "
+                    "head: a PNG of the front, left, back and right views, or with --turntable "
+                    "frames all around the head as an animated GIF or an MP4.")
+    render.add_argument("result_dir", metavar="RESULT_DIR", help="a folder written by reconstruct")
+    render.add_argument("-o", "--output", required=True, metavar="FILE",
+                        help="a .png, or with --turntable a .gif or .mp4")
+    render.add_argument("--turntable", action="store_true", help="views all around the head")
+    render.add_argument("--frames", type=int, default=36, help="frames of a turntable (36)")
+    render.add_argument("--size", type=int, default=480, help="pixels of each view (480)")
+    render.set_defaults(func=_cmd_render)
     return parser
 
 

@@ -15,12 +15,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 
 from hairstudio import __version__
 from hairstudio.core.errors import InputError
 from hairstudio.core.pipeline import StageEvent
-from hairstudio.eval.masks import STRAND_WIDTH_PX, mask_iou, strand_mask_ious
+from hairstudio.eval.masks import STRAND_WIDTH_PX, mask_iou, visible_hair_mask
 from hairstudio.render import render_mesh_mask
+from hairstudio.render.compare import compare_sheet
 from hairstudio.stages.shape.deform import mesh_mask_with_head
 from hairstudio.head import HeadModel
 from hairstudio.io.cameras_file import read_cameras
@@ -28,8 +30,8 @@ from hairstudio.io.images import write_png
 from hairstudio.io.mesh_files import write_mesh
 from hairstudio.io.strand_formats import write_data, write_hair, write_obj, write_ply
 from hairstudio.io.strokes_file import FILE_NAME as STROKES_NAME, Strokes, read_strokes
-from hairstudio.render import render_strands_shaded
-from hairstudio.stages.graph import (FINAL_NODE, STAGE_ORDER, build_pipeline, preset_params,
+from hairstudio.render import render_strands_shaded, srgb_to_linear
+from hairstudio.stages.graph import (COLOR_NODE, FINAL_NODE, STAGE_ORDER, build_pipeline, preset_params,
                                      strands_method_overrides)
 
 
@@ -50,11 +52,26 @@ class Reconstruction:
     results: dict
     seconds: dict
     peak_bytes: dict = field(default_factory=dict)
+    _visible_masks: dict = field(default_factory=dict, repr=False)
 
     @property
     def strands(self):
         """The final strands (after the mask constraint)."""
         return self.results[FINAL_NODE].strands
+
+    def visible_mask(self, view: str, head) -> np.ndarray:
+        """(H, W) bool: the hair mask a photo of the final strands would have in ``view``
+        (computed once; the report's IoU and ``compare.png`` share it)."""
+        if view not in self._visible_masks:
+            camera = self.results["cameras"][view]
+            self._visible_masks[view] = visible_hair_mask(self.strands, camera, head.mesh)
+        return self._visible_masks[view]
+
+    @property
+    def colors(self):
+        """(M, 3) uint8 sRGB colour of every final strand vertex, or None."""
+        colored = self.results.get(COLOR_NODE)
+        return None if colored is None else colored.colors
 
 
 def load_inputs(cameras_json, head_path=None, scalp_path=None):
@@ -148,15 +165,22 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
         strands = reconstruction.strands
         cameras = results["cameras"]
         write_data(staging / "hair.data", strands)
-        write_hair(staging / "hair.hair", strands)
-        write_ply(staging / "hair.ply", strands)
+        colors = reconstruction.colors
+        write_hair(staging / "hair.hair", strands,
+                   colors=None if colors is None else srgb_to_linear(colors))
+        write_ply(staging / "hair.ply", strands, colors)
         write_obj(staging / "hair.obj", strands)
         write_mesh(staging / "shape.ply", results["clip"])
         write_png(staging / "texture.png", results["synthesize"].color)
+        rows = []
         for view in capture.views:
             preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.mesh,
-                                            width_px=STRAND_WIDTH_PX)
+                                            width_px=STRAND_WIDTH_PX, vertex_colors=colors)
             write_png(staging / f"preview_{view.name}.png", preview)
+            rows.append((view.name, view.image, preview, results["segment"][view.name],
+                         reconstruction.visible_mask(view.name, head),
+                         report.get("views", {}).get(view.name, {}).get("iou")))
+        write_png(staging / "compare.png", compare_sheet(rows))
         (staging / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
         names = sorted(p.name for p in staging.iterdir() if p.name != "report.json") + ["report.json"]
         for name in names:
@@ -171,7 +195,8 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
     results = reconstruction.results
     strands = reconstruction.strands
     masks, cameras = results["segment"], results["cameras"]
-    ious = strand_mask_ious(strands, masks, cameras, head.mesh)
+    ious = {name: mask_iou(reconstruction.visible_mask(name, head), mask)
+            for name, mask in masks.items()}
     model = results["retrieve"]
     views = {}
     for name, mask in masks.items():
@@ -199,6 +224,8 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
         "mask_constraint": dict(results[FINAL_NODE].counts),
         "guides": len(results["guides"].strands) if results.get("guides") is not None else 0,
         "refine_detail": getattr(results.get("refine"), "detail", None),
+        "hair_color": (None if reconstruction.colors is None or not len(reconstruction.colors)
+                       else [int(c) for c in np.median(reconstruction.colors, axis=0)]),
         "retrieval_top": [{"model": name, "distance": round(distance, 4)} for name, distance in model.ranking],
         "cameras_file": capture.path,
     }

@@ -87,8 +87,10 @@ def mesh_polydata(mesh) -> pv.PolyData:
 
 
 def strands_polydata(strands, colour=(92, 58, 36), max_strands: int = MAX_STRANDS,
-                     max_points: int = MAX_POINTS, seed: int = 0) -> pv.PolyData:
-    """Strands-like (``points``, ``offsets``) as poly-lines with per-strand shades of ``colour``.
+                     max_points: int = MAX_POINTS, seed: int = 0,
+                     vertex_colors=None) -> pv.PolyData:
+    """Strands-like (``points``, ``offsets``) as poly-lines with per-strand shades of ``colour``
+    (or of ``vertex_colors``, (M, 3) sRGB 0-255, the hair's own colour at every vertex).
 
     At most ``max_strands`` strands (a fixed random subset) and about ``max_points`` points
     (every k-th point of each strand, its tip kept) are drawn: software GL draws each frame
@@ -124,7 +126,9 @@ def strands_polydata(strands, colour=(92, 58, 36), max_strands: int = MAX_STRAND
     data = pv.PolyData(points[index], lines=cells)
     # Per-strand brightness and lighter tips: separate strands read as hair, not as a blob.
     shade = np.repeat(rng.uniform(0.6, 1.12, len(starts)), per_strand)
-    rgb = np.asarray(colour, dtype=np.float32)[None] * (shade * (0.75 + 0.35 * along))[:, None]
+    base = (np.asarray(colour, dtype=np.float32)[None] if vertex_colors is None
+            else np.asarray(vertex_colors, dtype=np.float32)[index])
+    rgb = base * (shade * (0.75 + 0.35 * along))[:, None]
     data.point_data["rgb"] = np.clip(rgb, 0, 255).astype(np.uint8)
     return data
 
@@ -204,8 +208,9 @@ def is_mesh(value) -> bool:
     return hasattr(value, "vertices") and hasattr(value, "faces")
 
 
-def _strands_layers(strands, context: Context, name: str = "strands") -> list[Layer]:
-    data = strands_polydata(strands, context.hair_colour)
+def _strands_layers(strands, context: Context, name: str = "strands",
+                    vertex_colors=None) -> list[Layer]:
+    data = strands_polydata(strands, context.hair_colour, vertex_colors=vertex_colors)
     return [Layer(name, data, {"scalars": "rgb", "rgb": True, "line_width": 1.0,
                                "lighting": False})]
 
@@ -275,7 +280,10 @@ def layers_for(node: str, result, context: Context) -> list[Layer]:
         return photo_quads(context, with_masks=False)
     strands = as_strands(result)
     if strands is not None:
-        return _strands_layers(strands, context, f"{node} strands")
+        colors = getattr(result, "colors", None)
+        if colors is not None and len(colors) != strands.n_points:
+            colors = None
+        return _strands_layers(strands, context, f"{node} strands", colors)
     if hasattr(result, "mesh") and hasattr(result, "face_id"):
         data = mesh_polydata(result.mesh)
         return [Layer("surface", data, {"color": SURFACE_GREY, "show_edges": True,

@@ -21,6 +21,8 @@ STAGE_TITLES = {
     "guides": ("Guides", "4.5", "guide strands traced through the field"),
     "grow": ("Grow", "4.5", "strands grown from the scalp"),
     "refine": ("Refine", "4.6", "strand detail"),
+    "constrain": ("Constrain", "4.5", "every strand inside every hair mask"),
+    "color": ("Color", "4.2-4.3", "the hair texture's colour on every strand vertex"),
 }
 
 

@@ -339,41 +339,68 @@ def _follow_chains(vertices, starts, ends, has_previous, path) -> Strands:
     return Strands(vertices[np.array(order, np.int64)], np.array(offsets, np.int64))
 
 
-def write_ply(path, strands: Strands) -> None:
+def write_ply(path, strands: Strands, colors=None) -> None:
     """Write strands as a binary little-endian PLY of vertices and edges, atomically.
 
-    ``element vertex`` has float32 x, y, z (strand after strand, root to tip);
-    ``element edge`` has int32 vertex1, vertex2 for each segment between consecutive
-    vertices of a strand. Strands without vertices leave no trace.
+    ``element vertex`` has float32 x, y, z (strand after strand, root to tip), and uchar
+    red, green, blue when ``colors`` are given (as MeshLab, Blender and Houdini read
+    vertex colours); ``element edge`` has int32 vertex1, vertex2 for each segment between
+    consecutive vertices of a strand. Strands without vertices leave no trace.
 
     Parameters
     ----------
     path : str or os.PathLike
     strands : Strands
         points (M, 3) float32, metres.
+    colors : (M, 3) uint8, optional
+        sRGB colour of each vertex.
 
     Raises
     ------
     ValueError
-        More vertices than an int32 index reaches.
+        More vertices than an int32 index reaches, or colours of the wrong shape.
     """
     if strands.n_points > _INT32_MAX:
         raise ValueError("PLY edge indices are int32; too many vertices")
     segments = strands.segments()
+    fields = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
+    if colors is not None:
+        colors = np.asarray(colors)
+        if colors.shape != (strands.n_points, 3):
+            raise ValueError(f"colors must be ({strands.n_points}, 3), got {colors.shape}")
+        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
+    vertices = np.empty(strands.n_points, np.dtype(fields))
+    for axis, name in enumerate("xyz"):
+        vertices[name] = strands.points[:, axis]
+    color_properties = ""
+    if colors is not None:
+        for channel, name in enumerate(("red", "green", "blue")):
+            vertices[name] = np.clip(colors[:, channel], 0, 255)
+        color_properties = "property uchar red\nproperty uchar green\nproperty uchar blue\n"
     header = (
         "ply\n"
         "format binary_little_endian 1.0\n"
         f"comment hairstudio strands: {len(strands)} strands, {strands.n_points} vertices\n"
         f"element vertex {strands.n_points}\n"
         "property float x\nproperty float y\nproperty float z\n"
+        + color_properties +
         f"element edge {len(segments)}\n"
         "property int vertex1\nproperty int vertex2\n"
         "end_header\n"
     ).encode("ascii")
     with atomic_write(path, "wb") as handle:
         handle.write(header)
-        handle.write(strands.points.astype("<f4").tobytes())
+        handle.write(vertices.tobytes())
         handle.write(segments.astype("<i4").tobytes())
+
+
+def read_ply_colors(path) -> np.ndarray | None:
+    """The per-vertex sRGB colours (red, green, blue) of a strands PLY, (M, 3) uint8, or None."""
+    vertex = read_ply_elements(path).get("vertex", {})
+    if not all(name in vertex and not isinstance(vertex[name], PlyList)
+               for name in ("red", "green", "blue")):
+        return None
+    return np.stack([vertex[name] for name in ("red", "green", "blue")], axis=1).astype(np.uint8)
 
 
 def read_ply_strands(path) -> Strands:

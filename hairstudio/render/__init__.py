@@ -19,6 +19,7 @@ from hairstudio.render.mesh_render import (
     render_mesh_shaded,
     render_mesh_textured,
     shade_mesh_linear,
+    srgb_to_linear,
     texel_normals,
     texel_positions,
     voxelize_mesh,
@@ -37,7 +38,8 @@ from hairstudio.render.strand_render import (
 __all__ = [
     "MeshRaster", "composite_mesh_shaded", "default_light", "dilate_texture", "rasterize_mesh",
     "rasterize_uv", "render_mesh_depth", "render_mesh_face_ids", "render_mesh_mask",
-    "render_mesh_shaded", "shade_mesh_linear", "texel_normals", "texel_positions",
+    "render_mesh_shaded", "render_mesh_textured", "shade_mesh_linear", "srgb_to_linear",
+    "texel_normals", "texel_positions",
     "voxelize_mesh", "StrandRaster", "fill_small_holes", "hair_mask_from_strands",
     "rasterize_strands", "render_orientation_map", "render_strands_depth",
     "render_strands_mask", "render_strands_shaded",

@@ -78,7 +78,7 @@ def _sin_power(tx, ty, tz, nx, ny, nz, offset, half, exponent):
 
 @njit(parallel=True, cache=True)
 def shade_kajiya_kay(points, offsets, segments, segment_id, segment_t, depth, front_depth, pixels,
-                     light, view, strand_color, strand_shift, lobes, shadow_depth, out):
+                     light, view, vertex_color, strand_shift, lobes, shadow_depth, out):
     """Kajiya-Kay hair shading of the pixels covered by strands.
 
     Per pixel: the tangent is interpolated between the vertex tangents of its segment;
@@ -103,8 +103,9 @@ def shade_kajiya_kay(points, offsets, segments, segment_id, segment_t, depth, fr
         Pixels to shade.
     light, view : (3,) float64
         Unit vectors toward the light and toward the camera.
-    strand_color : (N, 3) float32
-        Linear colour of each strand (jitter included).
+    vertex_color : (M, 3) float32
+        Linear colour of each vertex (the strand's jitter included), interpolated along
+        each segment.
     strand_shift : (N,) float64
         Extra tangent shift of each strand's specular lobes.
     lobes : (6,) float64
@@ -162,9 +163,10 @@ def shade_kajiya_kay(points, offsets, segments, segment_id, segment_t, depth, fr
             occlusion = 1.0 - 0.45 * min(max(behind, 0.0), 1.0)
             shade = (0.25 + 0.75 * diffuse) * root_shade * occlusion
             # The secondary highlight has the strand's hue at full brightness.
-            peak = max(strand_color[strand, 0], strand_color[strand, 1], strand_color[strand, 2],
-                       1e-6)
-            for c in range(3):
-                base = strand_color[strand, c]
-                out[y, x, c] = (base * shade + primary * occlusion
-                                + secondary * occlusion * base / peak)
+            r = (1.0 - t) * vertex_color[a, 0] + t * vertex_color[b, 0]
+            g = (1.0 - t) * vertex_color[a, 1] + t * vertex_color[b, 1]
+            bl = (1.0 - t) * vertex_color[a, 2] + t * vertex_color[b, 2]
+            peak = max(r, g, bl, 1e-6)
+            out[y, x, 0] = r * shade + primary * occlusion + secondary * occlusion * r / peak
+            out[y, x, 1] = g * shade + primary * occlusion + secondary * occlusion * g / peak
+            out[y, x, 2] = bl * shade + primary * occlusion + secondary * occlusion * bl / peak

@@ -195,7 +195,8 @@ def fill_small_holes(mask, max_hole_px: int) -> np.ndarray:
 
 def render_strands_shaded(strands: Strands, camera: Camera, head_mesh: TriangleMesh | None = None,
                           background=STUDIO_GREY, hair_color=HAIR_BROWN, light_dir=None,
-                          width_px: float = 1.5, seed: int = 0, skin_color=SKIN_TONE) -> np.ndarray:
+                          width_px: float = 1.5, seed: int = 0, skin_color=SKIN_TONE,
+                          vertex_colors=None) -> np.ndarray:
     """A shaded preview of strands over a head, like a photo of hair.
 
     Hair uses Kajiya-Kay tangent shading: diffuse ``sin(T, L)`` plus a white primary specular
@@ -211,6 +212,9 @@ def render_strands_shaded(strands: Strands, camera: Camera, head_mesh: TriangleM
     camera : Camera
     head_mesh : TriangleMesh, optional
     background, hair_color, skin_color : (3,) sRGB 0-255
+    vertex_colors : (M, 3) sRGB 0-255, optional
+        The hair's colour at every strand vertex (the ``color`` stage's); default
+        ``hair_color`` everywhere.
     light_dir : (3,) float, optional
         World vector toward the light; default :func:`~.mesh_render.default_light`.
     width_px : float
@@ -235,21 +239,28 @@ def render_strands_shaded(strands: Strands, camera: Camera, head_mesh: TriangleM
     frame = rasterize_strands(strands, camera, width_px)
     hair_pixels = frame.covered & (frame.depth < head_depth)
     if hair_pixels.any():
-        _shade_hair(strands, camera, frame, hair_pixels, light, hair_color, seed, linear)
+        _shade_hair(strands, camera, frame, hair_pixels, light, hair_color, vertex_colors, seed,
+                    linear)
     return linear_to_srgb(linear)
 
 
-def _shade_hair(strands, camera, frame, pixels, light, hair_color, seed, linear) -> None:
+def _shade_hair(strands, camera, frame, pixels, light, hair_color, vertex_colors, seed,
+                linear) -> None:
     # Kajiya-Kay shading of the hair pixels into ``linear`` (H, W, 3) float32, in place.
     rng = np.random.default_rng(seed)
     n = len(strands)
     brightness = rng.uniform(0.55, 1.3, n)
     tint = 1.0 + rng.normal(0.0, 0.06, (n, 3))
     shift = rng.normal(0.0, 0.08, n)
-    strand_color = (srgb_to_linear(hair_color)[None, :] * tint * brightness[:, None])
+    if vertex_colors is None:
+        strand_color = srgb_to_linear(hair_color)[None, :] * tint * brightness[:, None]
+        vertex_color = np.repeat(strand_color, strands.counts, axis=0)
+    else:
+        jitter = np.repeat(tint * brightness[:, None], strands.counts, axis=0)
+        vertex_color = srgb_to_linear(vertex_colors).reshape(strands.n_points, 3) * jitter
     # The local front of the hair: strands well behind it are seen through gaps.
     front = cv2.erode(frame.depth, np.ones((9, 9), np.uint8))
     shading.shade_kajiya_kay(strands.points, strands.offsets, frame.segments, frame.segment_id,
                              frame.segment_t, frame.depth, front, pixels, light,
-                             -camera.direction, strand_color.astype(np.float32), shift,
+                             -camera.direction, vertex_color.astype(np.float32), shift,
                              np.array(HAIR_LOBES), SHADOW_DEPTH, linear)

@@ -11,6 +11,7 @@ from hairstudio.core.pipeline import Pipeline
 from hairstudio.stages.inputs.cameras import Cameras, CamerasParams
 from hairstudio.stages.shape.clip import Clip, ClipParams
 from hairstudio.stages.shape.deform import Deform, DeformParams
+from hairstudio.stages.strands.color import Color, ColorParams
 from hairstudio.stages.strands.field import Field, FieldParams
 from hairstudio.stages.strands.grow import Grow, GrowParams
 from hairstudio.stages.strands.guides import Guides, GuidesParams
@@ -29,8 +30,10 @@ PRESETS = ("preview", "full")
 STRANDS_METHODS = ("paper", "simple")
 #: The nodes the strands method selects in.
 STRANDS_NODES = ("field", "guides", "grow", "refine", "constrain")
-#: The node whose result holds the final strands.
+#: The node whose result holds the final strands (the mask constraint's counts too).
 FINAL_NODE = "constrain"
+#: The node whose result holds the final strands' vertex colours.
+COLOR_NODE = "color"
 
 #: Node name -> (stage, bindings of its inputs to sources or nodes).
 GRAPH = {
@@ -49,6 +52,8 @@ GRAPH = {
     "grow": (Grow(), {}),
     "refine": (Refine(), {"strands": "grow"}),
     "constrain": (Constrain(), {"strands": "refine", "masks": "segment"}),
+    "color": (Color(), {"strands": "constrain", "surface": "remesh", "texture": "synthesize",
+                        "masks": "segment"}),
 }
 STAGE_ORDER = tuple(GRAPH)
 
@@ -75,6 +80,7 @@ def preset_params(preset: str) -> dict:
         "grow": GrowParams(strand_count=30_000 if full else 3_000, step=0.0025 if full else 0.004),
         "refine": RefineParams(),
         "constrain": ConstrainParams(),
+        "color": ColorParams(),
     }
 
 

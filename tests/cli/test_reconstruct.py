@@ -10,7 +10,7 @@ from hairstudio.head import HeadModel
 from hairstudio.io.strand_formats import read_data, read_hair
 
 OUTPUTS = ["hair.data", "hair.hair", "hair.ply", "hair.obj", "shape.ply", "texture.png",
-           "report.json"] + [f"preview_{v}.png" for v in ("front", "back", "left", "right")]
+           "compare.png", "report.json"] + [f"preview_{v}.png" for v in ("front", "back", "left", "right")]
 
 
 def test_reconstruct_writes_every_output(preview_run):
@@ -64,6 +64,44 @@ def test_formats_agree(preview_run):
     obj_records = [line for line in (preview_run / "hair.obj").read_text().splitlines()
                    if line.startswith("l ")]
     assert obj_records and all(len(line.split()) == 3 for line in obj_records)
+
+
+def test_the_strands_carry_the_photos_hair_colour(preview_run):
+    from hairstudio.io.images import read_image
+    from hairstudio.io.strand_formats import read_ply_colors
+    from hairstudio.resources import HAIR_COLOUR
+
+    colors = read_ply_colors(preview_run / "hair.ply")
+    assert colors is not None and len(colors) == read_data(preview_run / "hair.data").n_points
+    median = np.median(colors, axis=0)
+    # The sample's hair was rendered in HAIR_COLOUR; its photos show it lit.
+    assert np.abs(median - HAIR_COLOUR).max() < 20, median
+    report = json.loads((preview_run / "report.json").read_text())
+    assert report["hair_color"] == [int(c) for c in median]
+    flags = int.from_bytes((preview_run / "hair.hair").read_bytes()[12:16], "little")
+    assert flags & 16, "hair.hair carries the colours"
+    sheet = read_image(preview_run / "compare.png")
+    assert sheet.shape[0] >= 4 * 400 and sheet.shape[1] >= 3 * 400
+
+
+def test_render_pictures_of_a_result(preview_run, tmp_path, capsys):
+    assert main(["render", str(preview_run), "-o", str(tmp_path / "four.png"), "--size", "64"]) == 0
+    from hairstudio.io.images import read_image
+
+    four = read_image(tmp_path / "four.png")
+    assert four.shape == (64, 256, 3)
+    assert main(["render", str(preview_run), "--turntable", "--frames", "3", "--size", "48",
+                 "-o", str(tmp_path / "turn.gif")]) == 0
+    from PIL import Image
+
+    with Image.open(tmp_path / "turn.gif") as gif:
+        assert gif.n_frames == 3 and gif.size == (48, 48)
+    capsys.readouterr()
+    assert main(["render", str(preview_run), "-o", str(tmp_path / "turn.gif")]) == 2
+    assert main(["render", str(tmp_path), "-o", str(tmp_path / "x.png")]) == 2
+    errors = capsys.readouterr().err.strip().splitlines()
+    assert len(errors) == 2 and "turntable" in errors[0] and "hair.data" in errors[1]
+    assert not list(tmp_path.glob("*.partial*"))
 
 
 def test_same_seed_same_output_other_seed_other_output(small_sample, tmp_path):
