@@ -164,6 +164,19 @@ def _cmd_database_show(args) -> int:
     return 0
 
 
+def _cmd_experiment(args) -> int:
+    from hairstudio.experiments import run_experiment
+
+    log = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    table = run_experiment(args.name, args.output, args.preset, args.cases, args.seeds,
+                           args.case_size, args.case_strands, log)
+    print(table)
+    out = Path(args.output)
+    print(f"wrote {out / (args.name + '.png')}, {out / (args.name + '_plot.png')} and "
+          f"{out / (args.name + '.json')}")
+    return 0
+
+
 def _cmd_render(args) -> int:
     from hairstudio.pictures import render_result
 
@@ -266,6 +279,24 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--cameras", default=None, metavar="CAMERAS_JSON",
                           help="the capture's cameras.json (default: the one report.json names)")
     evaluate.set_defaults(func=_cmd_evaluate)
+
+    from hairstudio.experiments.cases import CASE_NAMES
+
+    experiment = commands.add_parser(
+        "experiment", help="the paper's experiments: figures and numbers",
+        description="Runs the reconstructions of one experiment, measures them against the "
+                    "truth, and writes DIR/NAME.png (results beside the truth in the input and "
+                    "held-out views), DIR/NAME_plot.png and DIR/NAME.json; prints the table.")
+    experiment.add_argument("name", choices=("camera-noise", "views", "meld", "texture", "strands"))
+    experiment.add_argument("-o", "--output", required=True, metavar="DIR")
+    experiment.add_argument("--preset", choices=("preview", "full"), default="full")
+    experiment.add_argument("--cases", nargs="+", choices=CASE_NAMES, default=None,
+                            help="cases to run on (default: the sample; strands: all six)")
+    experiment.add_argument("--seeds", type=int, default=3, help="camera-noise: draws per level")
+    experiment.add_argument("--case-size", type=int, default=800, help=argparse.SUPPRESS)
+    experiment.add_argument("--case-strands", type=int, default=6000, help=argparse.SUPPRESS)
+    experiment.add_argument("--quiet", action="store_true", help="no line per run")
+    experiment.set_defaults(func=_cmd_experiment)
 
     render = commands.add_parser(
         "render", help="pictures of a result: four views, or a turntable (.gif, .mp4)",

@@ -1,0 +1,100 @@
+"""``camera-noise``: reconstructions from cameras the user got wrong (paper Fig. 12).
+
+Every view's direction is turned by a random yaw and pitch (about the head's centre), each
+normal with sigma degrees; separately, every view is shifted and scaled in its image plane by
+sigma per cent of the image height. The photos and masks stay as they are; the results are
+measured with the true cameras, so the numbers say what the noise costs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hairstudio.core.capture import Capture
+from hairstudio.experiments.cases import measure, reconstruct
+from hairstudio.stages.graph import build_pipeline
+
+#: Noise levels: degrees on the view directions, per cent of the image height in the plane.
+SIGMAS = {"direction": (0, 5, 10, 25), "in-plane": (0, 1, 2, 5)}
+UNITS = {"direction": "deg", "in-plane": "% of the image"}
+
+
+def noisy_camera(camera, kind: str, sigma: float, rng: np.random.Generator, centre):
+    """``camera`` with noise of ``kind`` (``direction`` or ``in-plane``) and size ``sigma``."""
+    P = camera.P.copy()
+    if kind == "direction":
+        yaw, pitch = np.radians(rng.normal(0.0, sigma, 2))
+        turn = (Rotation.from_rotvec(yaw * np.array([0.0, 1.0, 0.0]))
+                * Rotation.from_rotvec(pitch * camera.right)).as_matrix()
+        P[:, :3] = camera.P[:, :3] @ turn.T
+        P[:, 3] = camera.P[:, 3] + (camera.P[:, :3] - P[:, :3]) @ centre
+        direction = turn @ camera.direction
+    else:
+        shift = rng.normal(0.0, sigma / 100 * camera.height, 2)
+        scale = 1.0 + rng.normal(0.0, sigma / 100)
+        middle = np.array([(camera.width - 1) / 2, (camera.height - 1) / 2])
+        P[:, :3] *= scale
+        P[:, 3] = scale * (camera.P[:, 3] - middle) + middle + shift
+        direction = camera.direction
+    return type(camera)(camera.name, P, direction, camera.width, camera.height)
+
+
+def noisy_capture(capture, head, kind: str, sigma: float, seed: int) -> Capture:
+    rng = np.random.default_rng(seed)
+    centre = head.centre
+    views = tuple(dataclasses.replace(view, camera=noisy_camera(view.camera, kind, sigma, rng,
+                                                                 centre))
+                  for view in capture.views)
+    return Capture(views, capture.path)
+
+
+def run(case, preset: str, database, seeds: int = 3, sigmas=None, log=print,
+        pipeline=None) -> dict:
+    """Every noise level and seed on ``case``; returns the rows and the figure's results.
+
+    ``pipeline``: one whose result cache the runs share (and add to).
+    """
+    sigmas = sigmas or SIGMAS
+    rows, pictures, clean = [], {}, None
+    for kind, levels in sigmas.items():
+        for sigma in levels:
+            for seed in range(1 if sigma == 0 else seeds):
+                if sigma == 0 and clean is not None:
+                    rows.append({**clean, "kind": kind})
+                    continue
+                capture = noisy_capture(case.capture, case.head, kind, sigma, seed)
+                pipeline = build_pipeline(capture, case.head, preset, pipeline=pipeline,
+                                          database=database)
+                reconstruction, seconds = reconstruct(pipeline)
+                numbers = measure(reconstruction.strands, case.truth, case.capture, case.head)
+                row = {"kind": kind, "sigma": sigma, "seed": seed, "seconds": round(seconds, 1),
+                       **numbers}
+                rows.append(row)
+                if sigma == 0:
+                    clean = row
+                if seed == 0:
+                    pictures[f"{kind} {sigma} {UNITS[kind].split()[0]}"] = (
+                        reconstruction.strands, reconstruction.colors)
+                log(f"camera-noise {kind} sigma {sigma} seed {seed}: held-out IoU "
+                    f"{row['iou_held_out']:.3f}, error {row['error_held_out']:.2f} deg "
+                    f"({seconds:.0f} s)")
+    return {"rows": rows, "pictures": pictures}
+
+
+def summary(rows: list) -> dict:
+    """Per kind and sigma: mean and spread over the seeds of the plotted numbers."""
+    table = {}
+    for row in rows:
+        table.setdefault(row["kind"], {}).setdefault(row["sigma"], []).append(row)
+    result = {}
+    for kind, by_sigma in table.items():
+        result[kind] = {}
+        for quantity in ("iou_held_out", "error_held_out", "iou_input", "f1_4mm"):
+            x = sorted(by_sigma)
+            values = [[r[quantity] for r in by_sigma[s]] for s in x]
+            result[kind][quantity] = (x, [float(np.mean(v)) for v in values],
+                                      [float(np.std(v)) for v in values])
+    return result

@@ -1,0 +1,99 @@
+"""The experiments end to end at ``preview`` on tiny cases (fewer settings): files written,
+numbers in range, and the command line's errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hairstudio.cli import main
+from hairstudio.experiments import run_experiment
+from hairstudio.io.images import read_image
+
+TINY = dict(case_size=240, case_strands=800)
+
+
+@pytest.fixture(scope="module")
+def out(tmp_path_factory):
+    return tmp_path_factory.mktemp("experiments")
+
+
+@pytest.fixture(scope="module")
+def shared():
+    """One result cache for the module: the clean four-view run of the tiny sample is
+    computed once and reused by every experiment that has it as a setting."""
+    from hairstudio.core.pipeline import Pipeline, ResultCache
+
+    return {"pipeline": Pipeline(ResultCache(120))}
+
+
+def files_of(out, name):
+    document = json.loads((out / f"{name}.json").read_text())
+    figure, plot = read_image(out / f"{name}.png"), read_image(out / f"{name}_plot.png")
+    assert figure.shape[0] > 200 and figure.shape[1] > 1000 and plot.shape[1] > 400
+    assert document["experiment"] == name and document["preset"] == "preview"
+    return document["rows"]
+
+
+def in_range(row):
+    assert 0.5 < row["iou_input"] <= 1 and 0.3 < row["iou_held_out"] <= 1
+    assert 0 < row["error_held_out"] < 45 and 0 <= row["f1_4mm"] <= 1
+
+
+def test_camera_noise_costs_accuracy(out, shared):
+    table = run_experiment("camera-noise", out / "noise", "preview", seeds=1, log=lambda _: None,
+                           options={"sigmas": {"direction": (0, 25)}, **shared}, **TINY)
+    rows = files_of(out / "noise", "camera-noise")
+    assert [r["sigma"] for r in rows] == [0, 25] and "direction 25 deg" in table
+    for row in rows:
+        in_range(row)
+    clean, noisy = rows
+    # 25 degrees on every view direction: the result no longer fits the true cameras as well.
+    assert noisy["iou_input"] < clean["iou_input"]
+
+
+def test_more_views_see_more(out, shared):
+    run_experiment("views", out / "views", "preview", log=lambda _: None,
+                   options={"counts": (1, 4), **shared}, **TINY)
+    one, four = files_of(out / "views", "views")
+    assert one["names"] == ["front"] and four["views"] == 4
+    in_range(four)
+    assert sum(v["kind"] == "input" for v in one["per_view"].values()) == 1
+    assert four["iou_held_out"] > one["iou_held_out"]
+
+
+def test_meld_matches_each_photo_s_own_hair(out, shared):
+    table = run_experiment("meld", out / "meld", "preview", log=lambda _: None,
+                           options={"melds": {"straight front, sample back": ("straight", "sample")},
+                                    **shared}, **TINY)
+    (row,) = files_of(out / "meld", "meld")
+    assert row["views"]["front"]["case"] == "straight" and row["views"]["back"]["case"] == "sample"
+    for view in row["views"].values():
+        assert 0.6 < view["iou"] <= 1 and 0 < view["error_deg"] < 45
+        assert 0.6 < view["iou_unmelded"] <= 1
+    assert "| straight front, sample back | front (straight) |" in table
+
+
+@pytest.mark.parametrize("name, labels, options", [
+    ("texture", ["blend", "synthesis"], {"variants": ("blend", "synthesis")}),
+    ("strands", ["paper", "paper, no refine", "simple"], {})])
+def test_texture_and_strands_compare_their_methods(out, shared, name, labels, options):
+    run_experiment(name, out / name, "preview", case_names=["sample"], log=lambda _: None,
+                   options={**shared, **options}, **TINY)
+    rows = files_of(out / name, name)
+    assert [r.get("texture", r.get("method")) for r in rows] == labels
+    for row in rows:
+        in_range(row)
+    if name == "texture":
+        blend, synthesis = rows
+        assert synthesis["confidence_unseen"] > blend["confidence_unseen"]
+
+
+def test_unknown_experiment_and_case_exit_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exited:
+        main(["experiment", "nonsense", "-o", str(tmp_path)])
+    assert exited.value.code == 2
+    with pytest.raises(SystemExit):
+        main(["experiment", "views", "-o", str(tmp_path), "--cases", "bald"])
+    assert "invalid choice" in capsys.readouterr().err
+    assert not np.any([p.suffix == ".png" for p in tmp_path.iterdir()])
