@@ -113,7 +113,7 @@ def _figure(name: str, result: dict, first, truth_rows) -> np.ndarray:
                      for camera in cameras.values()]
             label_cell = np.full((cells[0].shape[0], figures.LABEL_WIDTH, 3), figures.BACKGROUND,
                                  np.uint8)
-            lines.append(np.hstack([figures._text(label_cell, [label]), *cells]))
+            lines.append(np.hstack([figures._text(label_cell, figures.wrapped(label)), *cells]))
         return figures.grid(lines, cameras, kinds)
     lines = []
     pictures = result["pictures"]

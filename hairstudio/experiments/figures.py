@@ -35,6 +35,13 @@ def _text(image: np.ndarray, lines, origin=(6, 18), scale: float = 0.45) -> np.n
     return image
 
 
+def wrapped(label: str, width: int = 22) -> list:
+    """``label`` in lines of at most ``width`` characters (broken at spaces)."""
+    import textwrap
+
+    return textwrap.wrap(label, width) or [""]
+
+
 def strands_row(strands, cameras: dict, head, label, colors=None) -> np.ndarray:
     """One grid row: a label cell, then the strands rendered from each camera."""
     cells = []
@@ -44,7 +51,7 @@ def strands_row(strands, cameras: dict, head, label, colors=None) -> np.ndarray:
                                            width_px=1.0))
     height = max(cell.shape[0] for cell in cells)
     label_cell = np.full((height, LABEL_WIDTH, 3), BACKGROUND, np.uint8)
-    _text(label_cell, label if isinstance(label, (list, tuple)) else [label])
+    _text(label_cell, label if isinstance(label, (list, tuple)) else wrapped(label))
     return np.hstack([label_cell, *cells])
 
 
