@@ -166,12 +166,8 @@ def uniform_remesh(mesh: TriangleMesh, edge_length: float, iterations: int) -> T
     mesh_set = pymeshlab.MeshSet()
     mesh_set.add_mesh(pymeshlab.Mesh(mesh.vertices, mesh.faces))
     mesh_set.meshing_remove_duplicate_vertices()
-    # Without the surface-distance check the remeshing is 2.4 times faster (the sample's G
-    # at full: 3.97 -> 1.64 s) and its edges are as long and as even (mean 3.58 mm,
-    # coefficient of variation 0.165 both); the reprojection keeps it on the surface.
     mesh_set.meshing_isotropic_explicit_remeshing(iterations=iterations,
-                                                  targetlen=pymeshlab.PureValue(edge_length),
-                                                  checksurfdist=False)
+                                                  targetlen=pymeshlab.PureValue(edge_length))
     # Remeshing can leave specks; a hair surface is a few large pieces.
     mesh_set.meshing_remove_connected_component_by_diameter(
         mincomponentdiag=pymeshlab.PureValue(6 * edge_length))
@@ -239,7 +235,7 @@ def uv_atlas(mesh: TriangleMesh, texture_size: int, max_chart_area: float = 0.00
 class Remesh(Stage):
     """Uniform remeshing and UV atlas of G."""
 
-    name, version = "remesh", 4
+    name, version = "remesh", 3
     inputs = ("clipped",)
     Params = RemeshParams
 
