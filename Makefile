@@ -3,6 +3,8 @@
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+# Blender (bpy) in its own environment: it pins numpy < 2 (see tools/blender-requirements.txt).
+BLENDER_VENV := .venv-blender
 DEMO_OUT ?= out/demo
 
 .PHONY: demo test bench system-deps install clean
@@ -18,7 +20,12 @@ $(VENV)/.installed: $(BIN)/activate setup.cfg pyproject.toml
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $@
 
-install: system-deps $(VENV)/.installed
+$(BLENDER_VENV)/.installed: tools/blender-requirements.txt
+	$(PYTHON) -m venv $(BLENDER_VENV)
+	$(BLENDER_VENV)/bin/pip install --quiet -r tools/blender-requirements.txt
+	touch $@
+
+install: system-deps $(VENV)/.installed $(BLENDER_VENV)/.installed
 
 # The window on the bundled sample when there is a display, else the headless reconstruction.
 demo: install
@@ -36,4 +43,4 @@ bench: install
 	$(BIN)/hairstudio bench
 
 clean:
-	rm -rf $(VENV) out build *.egg-info
+	rm -rf $(VENV) $(BLENDER_VENV) out build *.egg-info

@@ -39,6 +39,10 @@ def _add_reconstruct_options(parser: argparse.ArgumentParser) -> None:
                         help="user strokes (default: a strokes.json beside the cameras file)")
     parser.add_argument("--debug", action="store_true",
                         help="also write OUTDIR/debug/ (the direction texture from five views)")
+    parser.add_argument("--obj", action="store_true",
+                        help="also write hair.obj (each segment an `l a b` record; large and slow)")
+    parser.add_argument("--usd-ascii", action="store_true",
+                        help="write the USD curves as text, hair.usda, instead of hair.usdc")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -52,7 +56,8 @@ def _run_reconstruct(cameras_json, out_dir, args) -> int:
                              seed=args.seed, shape=args.shape, texture=args.texture,
                              refine=not args.no_refine, head_path=args.head,
                              scalp_path=args.scalp, on_event=bar, strokes_path=args.strokes,
-                             debug=args.debug, strands_method=args.strands_method)
+                             debug=args.debug, strands_method=args.strands_method,
+                             obj=args.obj, usd_ascii=args.usd_ascii)
     finally:
         bar.close()
     ious = ", ".join(f"{name} {view['iou']:.3f}" for name, view in report["views"].items())
@@ -180,6 +185,14 @@ def _cmd_evaluate(args) -> int:
     return 0
 
 
+def _cmd_check_usd(args) -> int:
+    from hairstudio.usd_check import check_usd, format_check
+
+    result = check_usd(args.file, blender=not args.no_blender)
+    print(format_check(args.file, result))
+    return 1 if result["problems"] else 0
+
+
 def _add_database_command(commands) -> None:
     database = commands.add_parser(
         "database", help="the hair database retrieval searches (build, list, import, show)",
@@ -263,6 +276,16 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--cameras", default=None, metavar="CAMERAS_JSON",
                           help="the capture's cameras.json (default: the one report.json names)")
     evaluate.set_defaults(func=_cmd_evaluate)
+
+    check = commands.add_parser(
+        "check-usd", help="check a hair.usdc / hair.usda (with pxr, and in Blender when bpy is there)",
+        description="Checks the file's layout with pxr and imports it into Blender (bpy, in a "
+                    "subprocess: $HAIRSTUDIO_BLENDER_PYTHON, this Python, or .venv-blender): "
+                    "one CURVES object with the file's counts, bounding box and radius. "
+                    "Exit status 1 when something is wrong.")
+    check.add_argument("file", metavar="FILE", help="a .usdc, .usda or .usd file")
+    check.add_argument("--no-blender", action="store_true", help="only the pxr check")
+    check.set_defaults(func=_cmd_check_usd)
     return parser
 
 

@@ -29,6 +29,7 @@ from hairstudio.io.mesh_files import write_mesh
 from hairstudio.io.strand_formats import write_data, write_hair, write_obj, write_ply
 from hairstudio.io.strokes_file import FILE_NAME as STROKES_NAME, Strokes, read_strokes
 from hairstudio.render import render_strands_shaded
+from hairstudio.usd_export import write_hair_usd
 from hairstudio.stages.graph import (FINAL_NODE, STAGE_ORDER, build_pipeline, preset_params,
                                      strands_method_overrides)
 
@@ -132,10 +133,12 @@ def run_pipeline(pipeline, on_event: Callable[[StageEvent], None] | None = None,
     return Reconstruction(results, seconds, peaks)
 
 
-def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report: dict) -> None:
+def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report: dict,
+                  obj: bool = False, usd_ascii: bool = False) -> None:
     """Write the contract's outputs into ``out_dir``.
 
-    Everything is written into a hidden staging folder first and moved into place at the
+    ``hair.usdc`` (``hair.usda`` with ``usd_ascii``), ``hair.data``, ``hair.hair``,
+    ``hair.ply``, and ``hair.obj`` only with ``obj``. Everything is written into a hidden staging folder first and moved into place at the
     end, ``report.json`` last, so a failed run never leaves output that looks complete.
     """
     out_dir = Path(out_dir)
@@ -150,7 +153,9 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
         write_data(staging / "hair.data", strands)
         write_hair(staging / "hair.hair", strands)
         write_ply(staging / "hair.ply", strands)
-        write_obj(staging / "hair.obj", strands)
+        write_hair_usd(staging / ("hair.usda" if usd_ascii else "hair.usdc"), results, strands, head)
+        if obj:
+            write_obj(staging / "hair.obj", strands)
         write_mesh(staging / "shape.ply", results["clip"])
         write_png(staging / "texture.png", results["synthesize"].color)
         for view in capture.views:
@@ -208,7 +213,8 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
                 seed: int = 0, shape: str = "database", texture: str = "synthesis",
                 refine: bool = True, head_path=None, scalp_path=None,
                 on_event: Callable[[StageEvent], None] | None = None, strokes_path=None,
-                debug: bool = False, strands_method: str = "paper") -> dict:
+                debug: bool = False, strands_method: str = "paper", obj: bool = False,
+                usd_ascii: bool = False) -> dict:
     """Reconstruct the hair of ``cameras_json`` into ``out_dir``; returns the report.
 
     Raises
@@ -219,7 +225,8 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
     ``strokes_path`` (default: a ``strokes.json`` beside ``cameras_json``) holds the user's
     strokes; ``debug`` also writes ``OUTDIR/debug/`` (the direction texture in five views).
     ``strands_method`` is ``paper`` (field, guides, skinned fill, helix detail, mask
-    constraint) or ``simple`` (the foundation's field and growth).
+    constraint) or ``simple`` (the foundation's field and growth). ``obj`` also writes
+    ``hair.obj``; ``usd_ascii`` writes ``hair.usda`` instead of ``hair.usdc``.
     """
     started = time.perf_counter()
     capture, head = load_inputs(cameras_json, head_path, scalp_path)
@@ -246,5 +253,5 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
     report["orient"] = reconstruction.results["orient"].stats
     if debug:
         write_debug(out_dir, reconstruction)
-    write_outputs(out_dir, reconstruction, capture, head, report)
+    write_outputs(out_dir, reconstruction, capture, head, report, obj=obj, usd_ascii=usd_ascii)
     return report

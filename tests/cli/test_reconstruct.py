@@ -9,7 +9,7 @@ from hairstudio.cli import main
 from hairstudio.head import HeadModel
 from hairstudio.io.strand_formats import read_data, read_hair
 
-OUTPUTS = ["hair.data", "hair.hair", "hair.ply", "hair.obj", "shape.ply", "texture.png",
+OUTPUTS = ["hair.usdc", "hair.data", "hair.hair", "hair.ply", "shape.ply", "texture.png",
            "report.json"] + [f"preview_{v}.png" for v in ("front", "back", "left", "right")]
 
 
@@ -18,6 +18,8 @@ def test_reconstruct_writes_every_output(preview_run):
         assert (preview_run / name).is_file(), name
     assert not (preview_run / ".hairstudio-partial").exists()
     assert not list(preview_run.glob("*.partial"))
+    # hair.obj only with --obj, hair.usda only with --usd-ascii.
+    assert not (preview_run / "hair.obj").exists() and not (preview_run / "hair.usda").exists()
 
 
 def test_report_has_the_contract_fields(preview_run, preview_strands):
@@ -61,9 +63,20 @@ def test_formats_agree(preview_run):
     data = read_data(preview_run / "hair.data")
     hair = read_hair(preview_run / "hair.hair")
     assert np.array_equal(data.points, hair.points) and np.array_equal(data.offsets, hair.offsets)
-    obj_records = [line for line in (preview_run / "hair.obj").read_text().splitlines()
-                   if line.startswith("l ")]
-    assert obj_records and all(len(line.split()) == 3 for line in obj_records)
+
+
+def test_obj_and_usd_ascii_on_request(small_sample, tmp_path):
+    out = tmp_path / "out"
+    assert main(["reconstruct", str(small_sample / "cameras.json"), "-o", str(out), "--preset",
+                 "preview", "--strands", "300", "--shape", "visual-hull", "--texture", "blend",
+                 "--obj", "--usd-ascii", "--quiet"]) == 0
+    assert (out / "hair.usda").is_file() and not (out / "hair.usdc").exists()
+    assert (out / "hair.usda").read_text(encoding="utf-8").startswith("#usda")
+    data = read_data(out / "hair.data")
+    obj_records = [line for line in (out / "hair.obj").read_text().splitlines() if line.startswith("l ")]
+    # Each segment an `l a b` pair: Blender 3.4's importer keeps only the ends of longer records.
+    assert len(obj_records) == data.n_points - len(data)
+    assert all(len(line.split()) == 3 for line in obj_records)
 
 
 def test_same_seed_same_output_other_seed_other_output(small_sample, tmp_path):
@@ -152,7 +165,7 @@ def test_failure_while_writing_leaves_no_complete_looking_output(small_sample, t
     def broken_writer(*args, **kwargs):
         raise OSError("disk full")
 
-    monkeypatch.setattr(reconstruction, "write_obj", broken_writer)
+    monkeypatch.setattr(reconstruction, "write_hair_usd", broken_writer)
     out = tmp_path / "out"
     with pytest.raises(OSError):
         reconstruction.reconstruct(small_sample / "cameras.json", out, preset="preview", strands=200)

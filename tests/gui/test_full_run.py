@@ -132,7 +132,8 @@ def test_export_writes_every_strand_format(finished, tmp_path):
     assert wait_until(lambda: outcome, 120)
     report_, error = outcome[0]
     assert error is None
-    for name in ("hair.data", "hair.hair", "hair.ply", "hair.obj", "shape.ply", "texture.png",
+    assert not (tmp_path / "hair.obj").exists()  # only `reconstruct --obj` writes it
+    for name in ("hair.usdc", "hair.data", "hair.hair", "hair.ply", "shape.ply", "texture.png",
                  "report.json", "strokes.json"):
         assert (tmp_path / name).is_file(), name
     assert report_["strands"] > 0

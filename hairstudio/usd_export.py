@@ -1,0 +1,133 @@
+"""A reconstruction as ``hair.usdc``: the strands with widths, root UVs, colours, the guides
+and the head, laid out by :mod:`hairstudio.io.usd_file`.
+
+Used by :func:`hairstudio.reconstruction.write_outputs` (so by ``reconstruct``, ``batch``
+and the window's Export alike).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hairstudio.core.strands import Strands
+from hairstudio.head.scalp_uv import scalp_uv, scalp_with_uv
+from hairstudio.io.usd_file import HairCurves, drop_short_strands, write_usd
+
+#: Strand diameter at the root and at the tip, metres (human hair is 50-100 micrometres).
+ROOT_WIDTH = 8e-5
+TIP_WIDTH = 4e-5
+
+#: Colours are looked up at every this many vertices of a strand (and at its tip) and
+#: interpolated between: the texture varies over millimetres, strand steps are 2.5 mm.
+COLOUR_STRIDE = 4
+
+
+def tapered_widths(strands: Strands, root: float = ROOT_WIDTH, tip: float = TIP_WIDTH) -> np.ndarray:
+    """(M,) float32 diameters, metres: ``root`` at each root, linear to ``tip`` at the tip."""
+    column = np.arange(strands.n_points) - np.repeat(strands.offsets[:-1], strands.counts)
+    last = np.repeat(np.maximum(strands.counts - 1, 1), strands.counts)
+    return (root + (tip - root) * column / last).astype(np.float32)
+
+
+def srgb_to_linear(srgb) -> np.ndarray:
+    """Linear RGB in [0, 1] from 8-bit sRGB (any shape)."""
+    c = np.asarray(srgb, dtype=np.float32) / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+def texture_colours(strands: Strands, mesh, texture: np.ndarray, stride: int = COLOUR_STRIDE) -> np.ndarray:
+    """Each strand vertex's colour: the hair texture at the nearest vertex of the surface.
+
+    Parameters
+    ----------
+    strands : Strands
+        points (M, 3) float32, metres; every strand has at least one vertex.
+    mesh : TriangleMesh
+        The textured hair surface G (``remesh`` result's mesh, with ``uv`` and ``uv_faces``).
+    texture : (S, S, 3) uint8
+        The hair texture over the mesh's atlas, sRGB (``synthesize`` result's ``color``).
+    stride : int
+        Colours are looked up every ``stride`` vertices of a strand and at its tip, and
+        interpolated linearly between (the cost is a k-d tree query per looked-up vertex).
+
+    Returns
+    -------
+    (M, 3) float32
+        Linear RGB in [0, 1].
+    """
+    from scipy.spatial import cKDTree
+
+    size = texture.shape[0]
+    vertex_uv = np.zeros((mesh.n_vertices, 2), np.float32)
+    vertex_uv[mesh.faces.reshape(-1)] = mesh.uv[mesh.uv_faces.reshape(-1)]
+    columns = np.clip(np.rint(vertex_uv[:, 0] * size - 0.5), 0, size - 1).astype(np.int64)
+    rows = np.clip(np.rint((1.0 - vertex_uv[:, 1]) * size - 0.5), 0, size - 1).astype(np.int64)
+    vertex_colour = srgb_to_linear(texture[rows, columns, :3])
+
+    m = strands.n_points
+    column = np.arange(m) - np.repeat(strands.offsets[:-1], strands.counts)
+    looked_up = column % stride == 0
+    looked_up[strands.offsets[1:][strands.counts > 0] - 1] = True
+    index = np.flatnonzero(looked_up)
+    _, nearest = cKDTree(mesh.vertices.astype(np.float32)).query(strands.points[index], workers=-1)
+    sampled = vertex_colour[nearest]
+    # Each vertex between two looked-up vertices of its strand (a strand's first and last
+    # vertices are looked up, so the pair never straddles two strands).
+    position = np.searchsorted(index, np.arange(m), side="right") - 1
+    after = np.minimum(position + 1, len(index) - 1)
+    span = np.maximum(index[after] - index[position], 1)
+    weight = ((np.arange(m) - index[position]) / span).astype(np.float32)[:, None]
+    return (1 - weight) * sampled[position] + weight * sampled[after]
+
+
+def guide_count(results: dict, final: Strands) -> int:
+    """How many of the final strands are guides (they come first), 0 when unknown."""
+    hair = results.get("refine") or results.get("grow")
+    guides = getattr(hair, "guides", None)
+    strands = getattr(hair, "strands", None)
+    if guides is None or strands is None or len(strands) != len(final):
+        return 0
+    return len(guides)
+
+
+def hair_curves(results: dict, final: Strands, centre, colours: bool = True):
+    """The strands and guides as :class:`HairCurves` for :func:`write_usd`.
+
+    Returns
+    -------
+    strands : HairCurves
+    guides : HairCurves or None
+    """
+    kept, ids = drop_short_strands(final)
+    colour = None
+    texture, surface = results.get("synthesize"), results.get("remesh")
+    if colours and texture is not None and surface is not None and kept.n_points:
+        colour = texture_colours(kept, surface.mesh, texture.color)
+    root_uv = scalp_uv(kept.roots, centre)
+    strands = HairCurves(kept, tapered_widths(kept), root_uv, ids, colour)
+    count = int(np.searchsorted(ids, guide_count(results, final)))
+    if count == 0:
+        return strands, None
+    guides = Strands(kept.points[:kept.offsets[count]], kept.offsets[:count + 1])
+    return strands, HairCurves(guides, strands.widths[:guides.n_points], root_uv[:count],
+                               ids[:count], None if colour is None else colour[:guides.n_points],
+                               guide=True)
+
+
+def write_hair_usd(path, results: dict, final: Strands, head, colours: bool = True) -> None:
+    """Write ``path`` (``.usdc`` or ``.usda``): strands, guides, the head and its scalp.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    results : dict of str to object
+        The pipeline's results (for the guides, the texture and its surface).
+    final : Strands
+        The strands to write (the ``constrain`` result's).
+    head : HeadModel
+    colours : bool
+        Per-vertex colours from the hair texture.
+    """
+    strands, guides = hair_curves(results, final, head.centre, colours)
+    meshes = {"head": head.mesh, "scalp": scalp_with_uv(head.scalp, head.centre)}
+    write_usd(path, strands, guides, meshes)
