@@ -185,6 +185,44 @@ def _cmd_evaluate(args) -> int:
     return 0
 
 
+def _cmd_batch(args) -> int:
+    from hairstudio.batch.run import format_table, run_batch
+
+    options = {"seed": args.seed, "strands": args.strands, "shape": args.shape,
+               "texture": args.texture, "strands_method": args.strands_method}
+    document = run_batch(args.subjects, args.output, preset=args.preset, scheduler=args.scheduler,
+                         workers=args.workers, options=options, progress=not args.quiet)
+    print(format_table(document))
+    print(f"tables in {Path(args.output).resolve() / 'batch.json'} and batch.csv")
+    return 1 if document["counts"]["failed"] else 0
+
+
+def _add_batch_command(commands) -> None:
+    batch = commands.add_parser(
+        "batch", help="reconstruct many subjects on dask.distributed",
+        description="SUBJECTS: a folder of project folders (each with cameras.json) or a CSV / "
+                    "JSON manifest (columns subject, cameras, and optional seed, strands, shape, "
+                    "texture, strands_method). Each subject lands in OUT/<subject>/ when complete; "
+                    "OUT/batch.json and OUT/batch.csv list every subject's status, seconds, mask "
+                    "IoU and error. A rerun skips the subjects already done with the same "
+                    "inputs. Exit status 1 when a subject failed.")
+    batch.add_argument("subjects", metavar="SUBJECTS", help="folder of projects, or manifest .csv/.json")
+    batch.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
+    batch.add_argument("--preset", choices=("preview", "full"), default="preview")
+    batch.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="an existing dask scheduler (tcp://host:8786); OUT must be a folder "
+                            "every worker can write. Default: a LocalCluster on this machine")
+    batch.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="worker processes of the LocalCluster (default: one per core)")
+    batch.add_argument("--seed", type=int, default=None)
+    batch.add_argument("--strands", type=int, default=None)
+    batch.add_argument("--shape", choices=("database", "visual-hull"), default=None)
+    batch.add_argument("--texture", choices=("synthesis", "blend"), default=None)
+    batch.add_argument("--strands-method", choices=("paper", "simple"), default=None)
+    batch.add_argument("--quiet", action="store_true", help="no progress bar")
+    batch.set_defaults(func=_cmd_batch)
+
+
 def _cmd_check_usd(args) -> int:
     from hairstudio.usd_check import check_usd, format_check
 
@@ -264,6 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=_cmd_bench)
 
     _add_database_command(commands)
+    _add_batch_command(commands)
 
     evaluate = commands.add_parser(
         "evaluate", help="compare a result's strands with ground-truth strands",

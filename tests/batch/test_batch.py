@@ -1,0 +1,133 @@
+"""``hairstudio batch`` on dask.distributed: 6 subjects, one broken, a worker killed mid-run,
+then a resumed run that redoes nothing."""
+
+import csv
+import json
+import os
+import shutil
+import signal
+import threading
+import time
+
+import pytest
+
+from hairstudio.batch.run import DASK_CONFIG, local_cluster, run_batch
+from hairstudio.batch.subjects import Subject, find_subjects, input_hash
+from hairstudio.batch.tasks import STAMP_NAME
+from hairstudio.cli import main
+from hairstudio.core.errors import InputError
+
+# Small and quick: the 400 px sample, its visual hull, the blended texture, 200 strands.
+OPTIONS = {"strands": 200, "shape": "visual-hull", "texture": "blend"}
+
+
+@pytest.fixture(scope="module")
+def subjects(small_sample, tmp_path_factory):
+    """A manifest of six subjects: five variants of the small sample (their seeds differ)
+    and one whose cameras.json names a photo that is not there."""
+    folder = tmp_path_factory.mktemp("subjects")
+    broken = folder / "broken"
+    shutil.copytree(small_sample, broken)
+    (broken / "left.png").unlink()
+    rows = [f"s{i},{small_sample / 'cameras.json'},{i}" for i in range(1, 6)]
+    rows.insert(2, f"broken,{broken / 'cameras.json'},0")
+    manifest = folder / "subjects.csv"
+    manifest.write_text("subject,cameras,seed\n" + "\n".join(rows) + "\n")
+    return manifest
+
+
+def kill_a_busy_worker(cluster, client, killed: list, delay: float = 2.0) -> None:
+    """Wait until a worker is running a subject, let it work ``delay`` s, then SIGKILL it."""
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        busy = {address: keys for address, keys in client.processing().items() if keys}
+        if busy:
+            time.sleep(delay)
+            busy = {address: keys for address, keys in client.processing().items() if keys}
+            for nanny in cluster.workers.values():
+                address = getattr(nanny, "worker_address", None)
+                if address in busy and nanny.process is not None and nanny.process.pid:
+                    killed.append((busy[address][0], nanny.process.pid))
+                    os.kill(nanny.process.pid, signal.SIGKILL)
+                    return
+        time.sleep(0.2)
+
+
+def test_batch_with_a_broken_subject_and_a_killed_worker_then_resume(subjects, tmp_path):
+    import dask
+    from distributed import Client
+
+    out = tmp_path / "out"
+    killed = []
+    with dask.config.set(DASK_CONFIG), local_cluster(2) as cluster, Client(cluster) as client:
+        killer = threading.Thread(target=kill_a_busy_worker, args=(cluster, client, killed))
+        killer.start()
+        document = run_batch(subjects, out, preset="preview", scheduler=cluster.scheduler_address,
+                             options=OPTIONS, progress=False)
+        killer.join()
+    assert killed, "no worker was killed"
+    rows = {row["subject"]: row for row in document["subjects"]}
+    assert [row["subject"] for row in document["subjects"]] == ["s1", "s2", "broken", "s3", "s4", "s5"]
+    assert document["counts"] == {"done": 5, "failed": 1, "skipped": 0}
+    assert "left.png" in rows["broken"]["error"] and "\n" not in rows["broken"]["error"]
+    for name in ("s1", "s2", "s3", "s4", "s5"):
+        assert rows[name]["status"] == "done" and rows[name]["seconds"] > 0
+        assert 0.3 < rows[name]["iou"] <= 1
+        for file in ("hair.usdc", "hair.data", "report.json", STAMP_NAME):
+            assert (out / name / file).is_file(), (name, file)
+    # The killed worker's subject was run again by another worker and finished.
+    killed_subject = killed[0][0].split("-")[1]
+    assert rows[killed_subject]["status"] == "done" and rows[killed_subject]["worker"] != killed[0][1]
+    assert not (out / "broken").exists()
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
+    with open(out / "batch.csv", newline="") as handle:
+        table = list(csv.DictReader(handle))
+    assert [r["status"] for r in table] == ["done", "done", "failed", "done", "done", "done"]
+    assert json.loads((out / "batch.json").read_text())["counts"] == document["counts"]
+
+    # Resume: the same arguments redo nothing that is done (the broken one is tried again).
+    reports = {name: (out / name / "report.json").read_bytes() for name in rows if name != "broken"}
+    again = run_batch(subjects, out, preset="preview", workers=1, options=OPTIONS, progress=False)
+    assert again["counts"] == {"done": 0, "failed": 1, "skipped": 5}
+    assert {name: (out / name / "report.json").read_bytes() for name in reports} == reports
+    assert [r["iou"] for r in again["subjects"] if r["status"] == "skipped"] == \
+        [rows[n]["iou"] for n in ("s1", "s2", "s3", "s4", "s5")]
+
+
+def test_subjects_from_a_folder_of_projects_and_their_hash(small_sample, tmp_path):
+    for name in ("b", "a"):
+        shutil.copytree(small_sample, tmp_path / "projects" / name)
+    (tmp_path / "projects" / ".hidden").mkdir()
+    found = find_subjects(tmp_path / "projects")
+    assert [s.name for s in found] == ["a", "b"]
+    first = input_hash(found[0], "preview", {})
+    assert first == input_hash(found[1], "preview", {})  # same files, another folder
+    assert first != input_hash(found[0], "full", {}) != input_hash(found[0], "preview", {"seed": 1})
+    (tmp_path / "projects" / "a" / "front.png").write_bytes(b"changed")
+    assert input_hash(found[0], "preview", {}) != first
+
+
+@pytest.mark.parametrize("text, problem", [
+    ("subject,cameras\n../up,x.json\n", "not a plain folder name"),
+    ("subject,cameras\na,x.json\na,y.json\n", "repeat: a"),
+    ("subject,cameras,seed\na,x.json,many\n", "seed 'many' is not a int"),
+    ("subject,cameras\n", "no subjects"),
+])
+def test_bad_manifests_are_one_line_errors(tmp_path, text, problem):
+    manifest = tmp_path / "m.csv"
+    manifest.write_text(text)
+    with pytest.raises(InputError, match=problem):
+        find_subjects(manifest)
+
+
+def test_json_manifest_options(tmp_path):
+    manifest = tmp_path / "m.json"
+    manifest.write_text(json.dumps([{"subject": "x", "cameras": "x/cameras.json", "strands": "300"}]))
+    assert find_subjects(manifest) == [Subject("x", str((tmp_path / "x" / "cameras.json").resolve()),
+                                               {"strands": 300})]
+
+
+def test_cli_missing_subjects_exit_2(tmp_path, capsys):
+    assert main(["batch", str(tmp_path / "none"), "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "none" in err
