@@ -183,3 +183,55 @@ def run_benchmark(presets, output, texture_sizes=()) -> int:
         print(f"{preset}: {report['strands']} strands, {report['points']} points; mask IoU {ious}")
     print(format_synthesis(runs, sizes))
     return 0
+
+
+def bench_batch(out_dir, subjects: int = 4, workers=(1, 2), preset: str = "preview") -> list[dict]:
+    """Throughput of ``hairstudio batch`` on a LocalCluster with each worker count.
+
+    The subjects are the bundled sample with different seeds; each worker count runs into a
+    fresh folder (nothing skipped), back to back.
+
+    Returns
+    -------
+    list of dict
+        Per worker count: ``workers``, ``subjects`` (done), ``seconds`` (wall, cluster start
+        included), ``per_minute`` (subjects per minute) and ``task_seconds`` (mean time of
+        one subject inside its worker) and ``load`` (the machine's 1-minute load average,
+        mean of before and after: other processes' work inflates the times).
+    """
+    import shutil
+
+    from hairstudio.batch.run import run_batch
+    from hairstudio.resources import sample_dir
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    manifest = out_dir / "subjects.csv"
+    rows = [f"sample-{seed},{sample_dir() / 'cameras.json'},{seed}" for seed in range(subjects)]
+    manifest.write_text("subject,cameras,seed\n" + "\n".join(rows) + "\n", encoding="utf-8")
+    results = []
+    for count in workers:
+        target = out_dir / f"workers-{count}"
+        shutil.rmtree(target, ignore_errors=True)
+        load_before = os.getloadavg()[0]
+        started = time.perf_counter()
+        document = run_batch(manifest, target, preset=preset, workers=count, progress=False)
+        seconds = time.perf_counter() - started
+        load = (load_before + os.getloadavg()[0]) / 2
+        done = [row for row in document["subjects"] if row["status"] == "done"]
+        results.append({"workers": count, "subjects": len(done), "seconds": seconds,
+                        "per_minute": 60.0 * len(done) / seconds,
+                        "task_seconds": sum(r["seconds"] for r in done) / max(len(done), 1),
+                        "load": load})
+    return results
+
+
+def format_batch(results: list[dict]) -> str:
+    """A Markdown table of :func:`bench_batch`'s results, with the speed-up over the first."""
+    lines = ["| workers | subjects | wall s | subjects / min | s per subject in a worker | speed-up | load |",
+             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    base = results[0]["per_minute"] if results else 1.0
+    lines += [f"| {r['workers']} | {r['subjects']} | {r['seconds']:.1f} | {r['per_minute']:.2f} | "
+              f"{r['task_seconds']:.1f} | {r['per_minute'] / base:.2f}x | {r['load']:.1f} |"
+              for r in results]
+    return "\n".join(lines)

@@ -122,8 +122,11 @@ def _cmd_make_sample(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from hairstudio.bench import run_benchmark
+    from hairstudio.bench import bench_batch, format_batch, run_benchmark
 
+    if args.batch:
+        print(format_batch(bench_batch(Path(args.output) / "batch", subjects=args.batch_subjects)))
+        return 0
     return run_benchmark(args.presets, args.output, args.texture_sizes)
 
 
@@ -299,6 +302,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--texture-sizes", nargs="*", type=int, default=[], metavar="S",
                        help="also time the texture synthesis alone at these texture sizes "
                             "(e.g. 512 1024 2048)")
+    bench.add_argument("--batch", action="store_true",
+                       help="instead: `batch` throughput at preview with 1 and then 2 workers")
+    bench.add_argument("--batch-subjects", type=int, default=4, metavar="N",
+                       help="subjects of --batch (the sample with N seeds; default 4)")
     bench.set_defaults(func=_cmd_bench)
 
     _add_database_command(commands)
