@@ -28,7 +28,7 @@ from hairstudio.io.images import write_png
 from hairstudio.io.mesh_files import write_mesh
 from hairstudio.io.strand_formats import write_data, write_hair, write_obj, write_ply
 from hairstudio.io.strokes_file import FILE_NAME as STROKES_NAME, Strokes, read_strokes
-from hairstudio.render import render_strands_shaded
+from hairstudio.render import rasterize_strands, render_strands_shaded
 from hairstudio.usd_export import write_hair_usd
 from hairstudio.stages.graph import (FINAL_NODE, STAGE_ORDER, build_pipeline, preset_params,
                                      strands_method_overrides)
@@ -51,11 +51,28 @@ class Reconstruction:
     results: dict
     seconds: dict
     peak_bytes: dict = field(default_factory=dict)
+    _frames: dict = field(default_factory=dict, repr=False)
 
     @property
     def strands(self):
         """The final strands (after the mask constraint)."""
         return self.results[FINAL_NODE].strands
+
+    def strand_frames(self, cameras: dict) -> dict:
+        """The final strands rasterized in each view at the masks' strand width.
+
+        Drawn once and kept, so that the report's mask IoU and the previews share them (at
+        ``full`` each drawing of 2.7 million points costs about half a second);
+        :meth:`forget_frames` frees them.
+        """
+        for name, camera in cameras.items():
+            if name not in self._frames:
+                self._frames[name] = rasterize_strands(self.strands, camera, STRAND_WIDTH_PX)
+        return {name: self._frames[name] for name in cameras}
+
+    def forget_frames(self) -> None:
+        """Free the rasterizations :meth:`strand_frames` keeps."""
+        self._frames.clear()
 
 
 def load_inputs(cameras_json, head_path=None, scalp_path=None):
@@ -158,10 +175,12 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
             write_obj(staging / "hair.obj", strands)
         write_mesh(staging / "shape.ply", results["clip"])
         write_png(staging / "texture.png", results["synthesize"].color)
+        frames = reconstruction.strand_frames({view.name: cameras[view.name] for view in capture.views})
         for view in capture.views:
             preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.mesh,
-                                            width_px=STRAND_WIDTH_PX)
+                                            width_px=STRAND_WIDTH_PX, frame=frames[view.name])
             write_png(staging / f"preview_{view.name}.png", preview)
+        reconstruction.forget_frames()
         (staging / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
         names = sorted(p.name for p in staging.iterdir() if p.name != "report.json") + ["report.json"]
         for name in names:
@@ -176,7 +195,8 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
     results = reconstruction.results
     strands = reconstruction.strands
     masks, cameras = results["segment"], results["cameras"]
-    ious = strand_mask_ious(strands, masks, cameras, head.mesh)
+    ious = strand_mask_ious(strands, masks, cameras, head.mesh,
+                            frames=reconstruction.strand_frames({n: cameras[n] for n in masks}))
     model = results["retrieve"]
     views = {}
     for name, mask in masks.items():

@@ -11,15 +11,15 @@ import numpy as np
 
 from hairstudio.core.strands import Strands
 from hairstudio.head.scalp_uv import scalp_uv, scalp_with_uv
-from hairstudio.io.usd_file import HairCurves, drop_short_strands, write_usd
+from hairstudio.io.usd_file import HairCurves, drop_short_strands, point_bounds, write_usd
 
 #: Strand diameter at the root and at the tip, metres (human hair is 50-100 micrometres).
 ROOT_WIDTH = 8e-5
 TIP_WIDTH = 4e-5
 
-#: Colours are looked up at every this many vertices of a strand (and at its tip) and
-#: interpolated between: the texture varies over millimetres, strand steps are 2.5 mm.
-COLOUR_STRIDE = 4
+#: Voxel of the grid on which strand vertices find their nearest surface vertex, metres
+#: (the surface's vertices are 3.5 mm apart at ``full``, 7 mm at ``preview``).
+COLOUR_VOXEL = 0.003
 
 
 def tapered_widths(strands: Strands, root: float = ROOT_WIDTH, tip: float = TIP_WIDTH) -> np.ndarray:
@@ -35,49 +35,59 @@ def srgb_to_linear(srgb) -> np.ndarray:
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
-def texture_colours(strands: Strands, mesh, texture: np.ndarray, stride: int = COLOUR_STRIDE) -> np.ndarray:
-    """Each strand vertex's colour: the hair texture at the nearest vertex of the surface.
+def texture_colours(strands: Strands, mesh, texture: np.ndarray,
+                    spacing: float = COLOUR_VOXEL) -> tuple[np.ndarray, np.ndarray]:
+    """The strand vertices' colours: the hair texture at the nearest vertex of the surface G.
+
+    The colours are an indexed list (a USD indexed primvar): G's vertex colours, read from
+    the texture at each vertex's UV, and for each strand vertex the G vertex nearest to it.
+    "Nearest" is found on a voxel grid (a Euclidean distance transform of the voxels that
+    hold a G vertex), so it is exact to about a voxel and costs two array look-ups per
+    strand vertex instead of a k-d tree query (at ``full``, 2.7 million vertices: 0.2 s
+    against 1 s).
 
     Parameters
     ----------
     strands : Strands
-        points (M, 3) float32, metres; every strand has at least one vertex.
+        points (M, 3) float32, metres.
     mesh : TriangleMesh
         The textured hair surface G (``remesh`` result's mesh, with ``uv`` and ``uv_faces``).
     texture : (S, S, 3) uint8
         The hair texture over the mesh's atlas, sRGB (``synthesize`` result's ``color``).
-    stride : int
-        Colours are looked up every ``stride`` vertices of a strand and at its tip, and
-        interpolated linearly between (the cost is a k-d tree query per looked-up vertex).
+    spacing : float
+        The grid's voxel, metres.
 
     Returns
     -------
-    (M, 3) float32
-        Linear RGB in [0, 1].
+    colours : (V, 3) float32
+        Linear RGB in [0, 1] of G's vertices.
+    index : (M,) int32
+        Each strand vertex's row of ``colours``.
     """
-    from scipy.spatial import cKDTree
+    from scipy import ndimage
 
     size = texture.shape[0]
     vertex_uv = np.zeros((mesh.n_vertices, 2), np.float32)
     vertex_uv[mesh.faces.reshape(-1)] = mesh.uv[mesh.uv_faces.reshape(-1)]
     columns = np.clip(np.rint(vertex_uv[:, 0] * size - 0.5), 0, size - 1).astype(np.int64)
     rows = np.clip(np.rint((1.0 - vertex_uv[:, 1]) * size - 0.5), 0, size - 1).astype(np.int64)
-    vertex_colour = srgb_to_linear(texture[rows, columns, :3])
+    colours = srgb_to_linear(texture[rows, columns, :3])
 
-    m = strands.n_points
-    column = np.arange(m) - np.repeat(strands.offsets[:-1], strands.counts)
-    looked_up = column % stride == 0
-    looked_up[strands.offsets[1:][strands.counts > 0] - 1] = True
-    index = np.flatnonzero(looked_up)
-    _, nearest = cKDTree(mesh.vertices.astype(np.float32)).query(strands.points[index], workers=-1)
-    sampled = vertex_colour[nearest]
-    # Each vertex between two looked-up vertices of its strand (a strand's first and last
-    # vertices are looked up, so the pair never straddles two strands).
-    position = np.searchsorted(index, np.arange(m), side="right") - 1
-    after = np.minimum(position + 1, len(index) - 1)
-    span = np.maximum(index[after] - index[position], 1)
-    weight = ((np.arange(m) - index[position]) / span).astype(np.float32)[:, None]
-    return (1 - weight) * sampled[position] + weight * sampled[after]
+    vertices = mesh.vertices.astype(np.float32)
+    (vertex_lower, vertex_upper), (point_lower, point_upper) = point_bounds(vertices), point_bounds(strands.points)
+    lower, upper = np.minimum(vertex_lower, point_lower), np.maximum(vertex_upper, point_upper)
+    shape = tuple(int(n) for n in np.floor((upper - lower) / spacing).astype(np.int64) + 1)
+
+    def voxel(points):
+        cells = np.floor((points - lower) / spacing).astype(np.int64)
+        return np.ravel_multi_index(tuple(np.clip(cells, 0, np.array(shape) - 1).T), shape)
+
+    owner = np.full(int(np.prod(shape)), -1, np.int32)
+    owner[voxel(vertices)] = np.arange(len(vertices), dtype=np.int32)
+    empty = (owner < 0).reshape(shape)
+    nearest = ndimage.distance_transform_edt(empty, return_distances=False, return_indices=True)
+    nearest_owner = owner[np.ravel_multi_index(tuple(nearest.reshape(3, -1)), shape)]
+    return colours, nearest_owner[voxel(strands.points)]
 
 
 def guide_count(results: dict, final: Strands) -> int:
@@ -99,18 +109,18 @@ def hair_curves(results: dict, final: Strands, centre, colours: bool = True):
     guides : HairCurves or None
     """
     kept, ids = drop_short_strands(final)
-    colour = None
+    colour = index = None
     texture, surface = results.get("synthesize"), results.get("remesh")
     if colours and texture is not None and surface is not None and kept.n_points:
-        colour = texture_colours(kept, surface.mesh, texture.color)
+        colour, index = texture_colours(kept, surface.mesh, texture.color)
     root_uv = scalp_uv(kept.roots, centre)
-    strands = HairCurves(kept, tapered_widths(kept), root_uv, ids, colour)
+    strands = HairCurves(kept, tapered_widths(kept), root_uv, ids, colour, index)
     count = int(np.searchsorted(ids, guide_count(results, final)))
     if count == 0:
         return strands, None
     guides = Strands(kept.points[:kept.offsets[count]], kept.offsets[:count + 1])
     return strands, HairCurves(guides, strands.widths[:guides.n_points], root_uv[:count],
-                               ids[:count], None if colour is None else colour[:guides.n_points],
+                               ids[:count], colour, None if index is None else index[:guides.n_points],
                                guide=True)
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from hairstudio.render import hair_mask_from_strands, render_mesh_depth, render_strands_depth
+from hairstudio.render import hair_mask_from_strands, rasterize_strands, render_mesh_depth
 
 #: Strand width used for masks of strands, pixels (the same for the sample and the results).
 STRAND_WIDTH_PX = 1.5
@@ -21,7 +21,8 @@ def mask_iou(first: np.ndarray, second: np.ndarray) -> float:
     return float(np.logical_and(first, second).sum() / union)
 
 
-def visible_hair_mask(strands, camera, head_mesh=None, width_px: float = STRAND_WIDTH_PX) -> np.ndarray:
+def visible_hair_mask(strands, camera, head_mesh=None, width_px: float = STRAND_WIDTH_PX,
+                      frame=None) -> np.ndarray:
     """The hair mask a photo of these strands would have: solid, minus what the head hides.
 
     Parameters
@@ -32,15 +33,20 @@ def visible_hair_mask(strands, camera, head_mesh=None, width_px: float = STRAND_
         Pixels where the head is in front of every strand are not hair.
     width_px : float
         Strand width, pixels.
+    frame : StrandRaster, optional
+        The strands already rasterized in this camera at ``width_px``
+        (:func:`hairstudio.render.rasterize_strands`); drawn here otherwise.
 
     Returns
     -------
     (H, W) bool
     """
-    hair_mask = hair_mask_from_strands(strands, camera, width_px, close_px=CLOSE_PX)
+    if frame is None:
+        frame = rasterize_strands(strands, camera, width_px)
+    hair_mask = hair_mask_from_strands(strands, camera, width_px, close_px=CLOSE_PX, frame=frame)
     if head_mesh is not None:
         head_depth = render_mesh_depth(head_mesh, camera)
-        strand_depth = render_strands_depth(strands, camera, width_px)
+        strand_depth = frame.depth
         # The gaps the closing fills take the depth of the hair around them, so that the
         # scalp seen between strands stays hair and only a head in front of the hair is not.
         nearby_depth = ndimage.minimum_filter(strand_depth, size=2 * CLOSE_PX + 1)
@@ -48,7 +54,7 @@ def visible_hair_mask(strands, camera, head_mesh=None, width_px: float = STRAND_
     return hair_mask
 
 
-def strand_mask_ious(strands, masks: dict, cameras: dict, head_mesh=None) -> dict:
+def strand_mask_ious(strands, masks: dict, cameras: dict, head_mesh=None, frames=None) -> dict:
     """IoU of the projected strands' visible hair mask with each view's mask.
 
     Parameters
@@ -58,11 +64,15 @@ def strand_mask_ious(strands, masks: dict, cameras: dict, head_mesh=None) -> dic
     cameras : dict of str to Camera
     head_mesh : TriangleMesh, optional
         The head, which hides the strands behind it.
+    frames : dict of str to StrandRaster, optional
+        The strands already rasterized per view at :data:`STRAND_WIDTH_PX`.
 
     Returns
     -------
     dict of str to float
     """
-    return {name: mask_iou(visible_hair_mask(strands, cameras[name], head_mesh), mask)
+    frames = frames or {}
+    return {name: mask_iou(visible_hair_mask(strands, cameras[name], head_mesh,
+                                             frame=frames.get(name)), mask)
             for name, mask in masks.items()}
 

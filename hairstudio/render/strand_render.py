@@ -132,7 +132,8 @@ def render_orientation_map(strands: Strands, camera: Camera,
 
 
 def hair_mask_from_strands(strands: Strands, camera: Camera, width_px: float = 1.5,
-                           close_px: int = 3, max_hole_px: int | None = None) -> np.ndarray:
+                           close_px: int = 3, max_hole_px: int | None = None,
+                           frame: "StrandRaster | None" = None) -> np.ndarray:
     """A solid hair mask, like a segmented photo, from strands.
 
     The strand mask is closed with a disc of radius ``close_px`` and then enclosed holes of at
@@ -150,12 +151,16 @@ def hair_mask_from_strands(strands: Strands, camera: Camera, width_px: float = 1
         Radius of the closing disc, pixels; 0 skips the closing.
     max_hole_px : int, optional
         Largest hole filled, pixels; default ``(8 * max(close_px, 1)) ** 2``.
+    frame : StrandRaster, optional
+        These strands already rasterized in this camera at ``width_px`` (saves drawing them
+        again).
 
     Returns
     -------
     (H, W) bool
     """
-    mask = render_strands_mask(strands, camera, width_px).astype(np.uint8)
+    covered = (frame if frame is not None else rasterize_strands(strands, camera, width_px)).covered
+    mask = covered.astype(np.uint8)
     close_px = int(close_px)
     if close_px > 0:
         disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * close_px + 1, 2 * close_px + 1))
@@ -195,7 +200,8 @@ def fill_small_holes(mask, max_hole_px: int) -> np.ndarray:
 
 def render_strands_shaded(strands: Strands, camera: Camera, head_mesh: TriangleMesh | None = None,
                           background=STUDIO_GREY, hair_color=HAIR_BROWN, light_dir=None,
-                          width_px: float = 1.5, seed: int = 0, skin_color=SKIN_TONE) -> np.ndarray:
+                          width_px: float = 1.5, seed: int = 0, skin_color=SKIN_TONE,
+                          frame: StrandRaster | None = None) -> np.ndarray:
     """A shaded preview of strands over a head, like a photo of hair.
 
     Hair uses Kajiya-Kay tangent shading: diffuse ``sin(T, L)`` plus a white primary specular
@@ -217,6 +223,8 @@ def render_strands_shaded(strands: Strands, camera: Camera, head_mesh: TriangleM
         Line width, pixels.
     seed : int
         Seed of the per-strand jitter.
+    frame : StrandRaster, optional
+        These strands already rasterized in this camera at ``width_px``.
 
     Returns
     -------
@@ -232,7 +240,8 @@ def render_strands_shaded(strands: Strands, camera: Camera, head_mesh: TriangleM
         head_linear, head_depth = shade_mesh_linear(head_mesh, camera, skin_color, light)
         head_pixels = np.isfinite(head_depth)
         linear[head_pixels] = head_linear[head_pixels]
-    frame = rasterize_strands(strands, camera, width_px)
+    if frame is None:
+        frame = rasterize_strands(strands, camera, width_px)
     hair_pixels = frame.covered & (frame.depth < head_depth)
     if hair_pixels.any():
         _shade_hair(strands, camera, frame, hair_pixels, light, hair_color, seed, linear)

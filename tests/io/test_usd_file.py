@@ -16,9 +16,10 @@ def make_curves(rng, n=40, guide=False):
     counts = rng.integers(2, 12, n)
     points = rng.normal(0, 0.05, (counts.sum(), 3)).astype(np.float32)
     strands = Strands(points, np.concatenate([[0], np.cumsum(counts)]))
-    colours = rng.random((strands.n_points, 3)).astype(np.float32)
+    colours = rng.random((7, 3)).astype(np.float32)
+    index = rng.integers(0, 7, strands.n_points)
     return HairCurves(strands, tapered_widths(strands), rng.random((n, 2)), np.arange(n) * 2,
-                      colours, guide=guide)
+                      colours, index, guide=guide)
 
 
 @pytest.mark.parametrize("suffix", [".usdc", ".usda"])
@@ -36,7 +37,7 @@ def test_round_trip_keeps_points_counts_widths_and_primvars(tmp_path, suffix):
     assert np.array_equal(back.strands.offsets, curves.strands.offsets)
     assert np.array_equal(back.widths, curves.widths) and hair.widths_interpolation == "vertex"
     assert np.array_equal(back.root_uv, curves.root_uv) and np.array_equal(back.strand_ids, curves.strand_ids)
-    assert np.array_equal(back.colours, curves.colours) and not back.guide
+    assert np.array_equal(back.colours, curves.vertex_colours()) and not back.guide
     assert hair.guides is not None and hair.guides.guide and len(hair.guides.strands) == 5
     assert (hair.up_axis, hair.meters_per_unit, hair.api_schemas) == ("Y", 1.0, ["GroomAPI"])
     assert (hair.curve_type, hair.wrap) == ("linear", "nonperiodic")
@@ -59,6 +60,8 @@ def test_short_strands_are_left_out_and_ids_kept():
     assert np.array_equal(kept[1], np.ones((2, 3)))
     with pytest.raises(ValueError):
         HairCurves(strands, np.zeros(6), np.zeros((4, 2)), np.arange(4))
+    with pytest.raises(ValueError, match="colour_index"):
+        HairCurves(kept, np.zeros(5), np.zeros((2, 2)), np.arange(2), np.zeros((2, 3)), [0, 1, 2, 0, 0])
 
 
 def test_scalp_uv_is_one_chart_crown_in_the_middle_face_up():
