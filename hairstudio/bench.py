@@ -83,7 +83,7 @@ def bench_preset(preset: str, out_dir: Path) -> dict:
                 cpu[event.node] = time.process_time() - current["cpu"]
 
         reconstruction = run_pipeline(pipeline, on_event)
-        write_started = time.perf_counter()
+        write_started, write_cpu = time.perf_counter(), time.process_time()
         sampler.reset()
         report = make_report(reconstruction, capture, head, preset, time.perf_counter() - started, {})
         write_outputs(out_dir, reconstruction, capture, head, report)
@@ -91,6 +91,7 @@ def bench_preset(preset: str, out_dir: Path) -> dict:
         seconds = dict(reconstruction.seconds)
         seconds["load"] = load_seconds
         seconds["export"] = time.perf_counter() - write_started
+        cpu["export"] = time.process_time() - write_cpu
         seconds["total"] = time.perf_counter() - started
         peaks["total"] = max(peaks.values())
     texture = reconstruction.results["synthesize"]

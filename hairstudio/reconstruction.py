@@ -155,8 +155,10 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
     """Write the contract's outputs into ``out_dir``.
 
     ``hair.usdc`` (``hair.usda`` with ``usd_ascii``), ``hair.data``, ``hair.hair``,
-    ``hair.ply``, and ``hair.obj`` only with ``obj``. Everything is written into a hidden staging folder first and moved into place at the
-    end, ``report.json`` last, so a failed run never leaves output that looks complete.
+    ``hair.ply``, and ``hair.obj`` only with ``obj``. Everything is written into a hidden
+    staging folder first and moved into place at the end, ``report.json`` last, so a failed
+    run never leaves output that looks complete. (Writing the strand files in a second
+    thread while the previews are drawn was tried: no faster on two busy cores.)
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -30,7 +30,8 @@ def test_no_qt_outside_the_gui():
 
 def test_layers_import_only_layers_above_them():
     for index, layer in enumerate(LAYERS):
-        forbidden = set(LAYERS[index + 1:]) | {"gui", "cli", "reconstruction", "bench"}
+        forbidden = set(LAYERS[index + 1:]) | {"gui", "cli", "reconstruction", "bench", "batch",
+                                               "usd_export", "usd_check", "blender_import"}
         for path in (PACKAGE / layer).rglob("*.py"):
             for module in imported_modules(path):
                 parts = module.split(".")
