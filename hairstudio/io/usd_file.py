@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom, Vt
 
 from hairstudio.core.errors import InputError
 from hairstudio.core.mesh import TriangleMesh
@@ -197,8 +198,6 @@ def write_usd(path, strands: HairCurves, guides: HairCurves | None = None,
     InputError
         A file name that is not USD, or a folder that cannot be written.
     """
-    from pxr import Tf, Usd, UsdGeom
-
     path = Path(path)
     _check_suffix(path)
     stage = Usd.Stage.CreateInMemory()
@@ -231,8 +230,6 @@ def write_usd(path, strands: HairCurves, guides: HairCurves | None = None,
 
 
 def _define_curves(stage, prim_path: str, curves: HairCurves):
-    from pxr import Gf, Sdf, UsdGeom, Vt
-
     prim = UsdGeom.BasisCurves.Define(stage, prim_path)
     prim.CreateTypeAttr(UsdGeom.Tokens.linear)
     prim.CreateWrapAttr(UsdGeom.Tokens.nonperiodic)
@@ -272,8 +269,6 @@ def _define_curves(stage, prim_path: str, curves: HairCurves):
 
 
 def _define_mesh(stage, prim_path: str, mesh: TriangleMesh):
-    from pxr import Gf, Sdf, UsdGeom, Vt
-
     prim = UsdGeom.Mesh.Define(stage, prim_path)
     vertices = mesh.vertices.astype(np.float32)
     prim.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(vertices))
@@ -309,8 +304,6 @@ def read_usd(path) -> UsdHair:
         A missing file, a file USD cannot open, or one without a ``BasisCurves`` prim at
         ``/Hair/strands``.
     """
-    from pxr import Tf, Usd, UsdGeom
-
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "no such file")
@@ -362,8 +355,6 @@ def _array(attribute, dtype, width=None):
 
 
 def _read_curves(curves, path) -> HairCurves:
-    from pxr import UsdGeom
-
     points = _array(curves.GetPointsAttr(), np.float32, 3)
     counts = _array(curves.GetCurveVertexCountsAttr(), np.int64)
     if points is None or counts is None or counts.sum() != len(points):
@@ -394,8 +385,6 @@ def _read_curves(curves, path) -> HairCurves:
 
 
 def _read_mesh(mesh) -> TriangleMesh:
-    from pxr import UsdGeom
-
     vertices = _array(mesh.GetPointsAttr(), np.float64, 3)
     faces = _array(mesh.GetFaceVertexIndicesAttr(), np.int64, 3)
     st = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("st")
