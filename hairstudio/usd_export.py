@@ -1,5 +1,5 @@
-"""A reconstruction as ``hair.usdc``: the strands with widths, root UVs, colours, the guides
-and the head, laid out by :mod:`hairstudio.io.usd_file`.
+"""A reconstruction as ``hair.usdc``: the strands with widths, root UVs, their colours (the
+``color`` stage's), the guides and the head, laid out by :mod:`hairstudio.io.usd_file`.
 
 Used by :func:`hairstudio.reconstruction.write_outputs` (so by ``reconstruct``, ``batch``
 and the window's Export alike).
@@ -11,16 +11,12 @@ import numpy as np
 
 from hairstudio.core.strands import Strands
 from hairstudio.head.scalp_uv import scalp_uv, scalp_with_uv
-from hairstudio.io.usd_file import HairCurves, drop_short_strands, point_bounds, write_usd
+from hairstudio.io.usd_file import HairCurves, drop_short_strands, write_usd
+from hairstudio.render import srgb_to_linear
 
 #: Strand diameter at the root and at the tip, metres (human hair is 50-100 micrometres).
 ROOT_WIDTH = 8e-5
 TIP_WIDTH = 4e-5
-
-#: Voxel of the grid on which strand vertices find their nearest surface vertex, metres
-#: (the surface's vertices are 3.5 mm apart at ``full``, 7 mm at ``preview``).
-COLOUR_VOXEL = 0.003
-
 
 def tapered_widths(strands: Strands, root: float = ROOT_WIDTH, tip: float = TIP_WIDTH) -> np.ndarray:
     """(M,) float32 diameters, metres: ``root`` at each root, linear to ``tip`` at the tip."""
@@ -29,65 +25,29 @@ def tapered_widths(strands: Strands, root: float = ROOT_WIDTH, tip: float = TIP_
     return (root + (tip - root) * column / last).astype(np.float32)
 
 
-def srgb_to_linear(srgb) -> np.ndarray:
-    """Linear RGB in [0, 1] from 8-bit sRGB (any shape)."""
-    c = np.asarray(srgb, dtype=np.float32) / 255.0
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
-
-
-def texture_colours(strands: Strands, mesh, texture: np.ndarray,
-                    spacing: float = COLOUR_VOXEL) -> tuple[np.ndarray, np.ndarray]:
-    """The strand vertices' colours: the hair texture at the nearest vertex of the surface G.
-
-    The colours are an indexed list (a USD indexed primvar): G's vertex colours, read from
-    the texture at each vertex's UV, and for each strand vertex the G vertex nearest to it.
-    "Nearest" is found on a voxel grid (a Euclidean distance transform of the voxels that
-    hold a G vertex), so it is exact to about a voxel and costs two array look-ups per
-    strand vertex instead of a k-d tree query (at ``full``, 2.7 million vertices: 0.2 s
-    against 1 s).
+def indexed_colours(colors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-vertex 8-bit colours as an indexed list: the distinct colours and an index.
 
     Parameters
     ----------
-    strands : Strands
-        points (M, 3) float32, metres.
-    mesh : TriangleMesh
-        The textured hair surface G (``remesh`` result's mesh, with ``uv`` and ``uv_faces``).
-    texture : (S, S, 3) uint8
-        The hair texture over the mesh's atlas, sRGB (``synthesize`` result's ``color``).
-    spacing : float
-        The grid's voxel, metres.
+    colors : (M, 3) uint8
+        sRGB 0-255 at each vertex (the ``color`` stage's).
 
     Returns
     -------
-    colours : (V, 3) float32
-        Linear RGB in [0, 1] of G's vertices.
+    colours : (K, 3) float32
+        The distinct colours, linear RGB in [0, 1] (USD's ``displayColor`` is linear).
     index : (M,) int32
-        Each strand vertex's row of ``colours``.
+        Each vertex's row of ``colours``.
+
+    A USD indexed primvar stores the K colours once and four bytes per vertex: at ``full``
+    (2.7 million vertices) that is 11 MB per primvar against 33 MB as plain float colours.
     """
-    from scipy import ndimage
-
-    size = texture.shape[0]
-    vertex_uv = np.zeros((mesh.n_vertices, 2), np.float32)
-    vertex_uv[mesh.faces.reshape(-1)] = mesh.uv[mesh.uv_faces.reshape(-1)]
-    columns = np.clip(np.rint(vertex_uv[:, 0] * size - 0.5), 0, size - 1).astype(np.int64)
-    rows = np.clip(np.rint((1.0 - vertex_uv[:, 1]) * size - 0.5), 0, size - 1).astype(np.int64)
-    colours = srgb_to_linear(texture[rows, columns, :3])
-
-    vertices = mesh.vertices.astype(np.float32)
-    (vertex_lower, vertex_upper), (point_lower, point_upper) = point_bounds(vertices), point_bounds(strands.points)
-    lower, upper = np.minimum(vertex_lower, point_lower), np.maximum(vertex_upper, point_upper)
-    shape = tuple(int(n) for n in np.floor((upper - lower) / spacing).astype(np.int64) + 1)
-
-    def voxel(points):
-        cells = np.floor((points - lower) / spacing).astype(np.int64)
-        return np.ravel_multi_index(tuple(np.clip(cells, 0, np.array(shape) - 1).T), shape)
-
-    owner = np.full(int(np.prod(shape)), -1, np.int32)
-    owner[voxel(vertices)] = np.arange(len(vertices), dtype=np.int32)
-    empty = (owner < 0).reshape(shape)
-    nearest = ndimage.distance_transform_edt(empty, return_distances=False, return_indices=True)
-    nearest_owner = owner[np.ravel_multi_index(tuple(nearest.reshape(3, -1)), shape)]
-    return colours, nearest_owner[voxel(strands.points)]
+    colors = np.ascontiguousarray(colors, dtype=np.uint8).reshape(-1, 3)
+    packed = (colors[:, 0].astype(np.int32) << 16) | (colors[:, 1].astype(np.int32) << 8) | colors[:, 2]
+    distinct, index = np.unique(packed, return_inverse=True)
+    rgb = np.stack([distinct >> 16, (distinct >> 8) & 255, distinct & 255], axis=1)
+    return srgb_to_linear(rgb), index.astype(np.int32).reshape(-1)
 
 
 def guide_count(results: dict, final: Strands) -> int:
@@ -100,8 +60,19 @@ def guide_count(results: dict, final: Strands) -> int:
     return len(guides)
 
 
-def hair_curves(results: dict, final: Strands, centre, colours: bool = True):
+def hair_curves(results: dict, final: Strands, centre, colors: np.ndarray | None = None):
     """The strands and guides as :class:`HairCurves` for :func:`write_usd`.
+
+    Parameters
+    ----------
+    results : dict of str to object
+        The pipeline's results (for the guides).
+    final : Strands
+        The strands to write.
+    centre : (3,) float, metres
+        The cranium centre (for the root UVs).
+    colors : (M, 3) uint8, optional
+        sRGB colour of each vertex of ``final``.
 
     Returns
     -------
@@ -110,9 +81,9 @@ def hair_curves(results: dict, final: Strands, centre, colours: bool = True):
     """
     kept, ids = drop_short_strands(final)
     colour = index = None
-    texture, surface = results.get("synthesize"), results.get("remesh")
-    if colours and texture is not None and surface is not None and kept.n_points:
-        colour, index = texture_colours(kept, surface.mesh, texture.color)
+    if colors is not None and kept.n_points:
+        keep = np.repeat(final.counts >= 2, final.counts)
+        colour, index = indexed_colours(np.asarray(colors)[keep])
     root_uv = scalp_uv(kept.roots, centre)
     strands = HairCurves(kept, tapered_widths(kept), root_uv, ids, colour, index)
     count = int(np.searchsorted(ids, guide_count(results, final)))
@@ -124,20 +95,21 @@ def hair_curves(results: dict, final: Strands, centre, colours: bool = True):
                                guide=True)
 
 
-def write_hair_usd(path, results: dict, final: Strands, head, colours: bool = True) -> None:
+def write_hair_usd(path, results: dict, final: Strands, head, colors: np.ndarray | None = None) -> None:
     """Write ``path`` (``.usdc`` or ``.usda``): strands, guides, the head and its scalp.
 
     Parameters
     ----------
     path : str or os.PathLike
     results : dict of str to object
-        The pipeline's results (for the guides, the texture and its surface).
+        The pipeline's results (for the guides).
     final : Strands
         The strands to write (the ``constrain`` result's).
     head : HeadModel
-    colours : bool
-        Per-vertex colours from the hair texture.
+    colors : (M, 3) uint8, optional
+        sRGB colour of each vertex (the ``color`` stage's): ``displayColor`` and
+        ``groom_color``, linear, as indexed primvars.
     """
-    strands, guides = hair_curves(results, final, head.centre, colours)
+    strands, guides = hair_curves(results, final, head.centre, colors)
     meshes = {"head": head.mesh, "scalp": scalp_with_uv(head.scalp, head.centre)}
     write_usd(path, strands, guides, meshes)

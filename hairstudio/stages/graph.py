@@ -8,20 +8,21 @@ import hashlib
 import numpy as np
 
 from hairstudio.core.pipeline import Pipeline
-from hairstudio.stages.cameras import Cameras, CamerasParams
-from hairstudio.stages.clip import Clip, ClipParams
-from hairstudio.stages.deform import Deform, DeformParams
-from hairstudio.stages.field import Field, FieldParams
-from hairstudio.stages.grow import Grow, GrowParams
-from hairstudio.stages.guides import Guides, GuidesParams
-from hairstudio.stages.mask_constraint import Constrain, ConstrainParams
-from hairstudio.stages.orient import Orient, OrientParams
-from hairstudio.stages.refine import Refine, RefineParams
-from hairstudio.stages.remesh import Remesh, RemeshParams
-from hairstudio.stages.retrieve import Retrieve, RetrieveParams
-from hairstudio.stages.segment import Segment, SegmentParams
-from hairstudio.stages.smooth import Smooth, SmoothParams
-from hairstudio.stages.synthesize import Synthesize, SynthesizeParams
+from hairstudio.stages.inputs.cameras import Cameras, CamerasParams
+from hairstudio.stages.shape.clip import Clip, ClipParams
+from hairstudio.stages.shape.deform import Deform, DeformParams
+from hairstudio.stages.strands.color import Color, ColorParams
+from hairstudio.stages.strands.field import Field, FieldParams
+from hairstudio.stages.strands.grow import Grow, GrowParams
+from hairstudio.stages.strands.guides import Guides, GuidesParams
+from hairstudio.stages.strands.mask_constraint import Constrain, ConstrainParams
+from hairstudio.stages.orientation.orient import Orient, OrientParams
+from hairstudio.stages.strands.refine import Refine, RefineParams
+from hairstudio.stages.surface.remesh import Remesh, RemeshParams
+from hairstudio.stages.shape.retrieve import Retrieve, RetrieveParams
+from hairstudio.stages.inputs.segment import Segment, SegmentParams
+from hairstudio.stages.shape.smooth import Smooth, SmoothParams
+from hairstudio.stages.surface.synthesize import Synthesize, SynthesizeParams
 
 PRESETS = ("preview", "full")
 #: ``--strands-method`` values: the paper's field, guides + skinned fill, helix detail and
@@ -29,8 +30,10 @@ PRESETS = ("preview", "full")
 STRANDS_METHODS = ("paper", "simple")
 #: The nodes the strands method selects in.
 STRANDS_NODES = ("field", "guides", "grow", "refine", "constrain")
-#: The node whose result holds the final strands.
+#: The node whose result holds the final strands (the mask constraint's counts too).
 FINAL_NODE = "constrain"
+#: The node whose result holds the final strands' vertex colours.
+COLOR_NODE = "color"
 
 #: Node name -> (stage, bindings of its inputs to sources or nodes).
 GRAPH = {
@@ -49,6 +52,8 @@ GRAPH = {
     "grow": (Grow(), {}),
     "refine": (Refine(), {"strands": "grow"}),
     "constrain": (Constrain(), {"strands": "refine", "masks": "segment"}),
+    "color": (Color(), {"strands": "constrain", "surface": "remesh", "texture": "synthesize",
+                        "masks": "segment"}),
 }
 STAGE_ORDER = tuple(GRAPH)
 
@@ -75,6 +80,7 @@ def preset_params(preset: str) -> dict:
         "grow": GrowParams(strand_count=30_000 if full else 3_000, step=0.0025 if full else 0.004),
         "refine": RefineParams(),
         "constrain": ConstrainParams(),
+        "color": ColorParams(),
     }
 
 

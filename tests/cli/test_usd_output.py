@@ -26,9 +26,12 @@ def test_usdc_holds_the_strands_of_hair_data(preview_run):
     # Widths: diameters of a hair at every vertex, thinner at the tip.
     assert 1e-5 < curves.widths.min() < curves.widths.max() < 2e-4
     assert curves.widths[data.offsets[0]] > curves.widths[data.offsets[1] - 1]
-    # Colours from the hair texture, linear RGB.
-    assert curves.colours.shape == (data.n_points, 3)
-    assert 0.0 <= curves.colours.min() and curves.colours.max() <= 1.0 and curves.colours.std() > 0.005
+    # The colour stage's colours (those of hair.ply), linear RGB.
+    from hairstudio.io.strand_formats import read_ply_colors
+    from hairstudio.render import srgb_to_linear
+
+    assert np.allclose(curves.colours, srgb_to_linear(read_ply_colors(preview_run / "hair.ply")), atol=1e-6)
+    assert curves.colours.std() > 0.005
     # The guides are the first strands, also written as guide curves.
     guides = hair.guides
     assert guides is not None and guides.guide and 0 < len(guides.strands) < len(data)

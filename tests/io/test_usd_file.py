@@ -48,6 +48,16 @@ def test_round_trip_keeps_points_counts_widths_and_primvars(tmp_path, suffix):
     assert check_layout(hair) == []
 
 
+def test_colours_as_an_indexed_list():
+    from hairstudio.render import srgb_to_linear
+    from hairstudio.usd_export import indexed_colours
+
+    colors = np.array([[10, 20, 30], [200, 0, 5], [10, 20, 30], [0, 0, 0]], np.uint8)
+    distinct, index = indexed_colours(colors)
+    assert len(distinct) == 3 and index.dtype == np.int32
+    assert np.allclose(distinct[index], srgb_to_linear(colors))
+
+
 def test_widths_taper_root_to_tip_per_vertex():
     strands = Strands.from_list([np.zeros((3, 3)), np.zeros((2, 3))])
     assert np.allclose(tapered_widths(strands, 8e-5, 4e-5), [8e-5, 6e-5, 4e-5, 8e-5, 4e-5])
