@@ -52,7 +52,8 @@ def local_cluster(workers: int | None = None):
     workers = max(1, int(workers or cores))
     threads = str(max(1, cores // workers))
     env = {"NUMBA_NUM_THREADS": threads, "OMP_NUM_THREADS": threads,
-           "OPENBLAS_NUM_THREADS": threads, "MKL_NUM_THREADS": threads}
+           "OPENBLAS_NUM_THREADS": threads, "MKL_NUM_THREADS": threads,
+           "OPENCV_FOR_THREADS_NUM": threads}
     return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                         dashboard_address=None, env=env, silence_logs=logging.ERROR)
 
