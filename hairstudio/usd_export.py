@@ -45,9 +45,13 @@ def indexed_colours(colors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     colors = np.ascontiguousarray(colors, dtype=np.uint8).reshape(-1, 3)
     packed = (colors[:, 0].astype(np.int32) << 16) | (colors[:, 1].astype(np.int32) << 8) | colors[:, 2]
-    distinct, index = np.unique(packed, return_inverse=True)
-    rgb = np.stack([distinct >> 16, (distinct >> 8) & 255, distinct & 255], axis=1)
-    return srgb_to_linear(rgb), index.astype(np.int32).reshape(-1)
+    # A table over all 2**24 colours instead of np.unique's sort (0.05 s against 1 s at full).
+    present = np.zeros(1 << 24, bool)
+    present[packed] = True
+    distinct = np.flatnonzero(present)
+    row = np.cumsum(present, dtype=np.int32) - 1
+    rgb = np.stack([distinct >> 16, (distinct >> 8) & 255, distinct & 255], axis=1).astype(np.uint8)
+    return srgb_to_linear(rgb), row[packed]
 
 
 def guide_count(results: dict, final: Strands) -> int:

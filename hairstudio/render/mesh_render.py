@@ -96,9 +96,20 @@ def default_light(camera: Camera) -> np.ndarray:
     return light / np.linalg.norm(light)
 
 
+#: :func:`srgb_to_linear` of every 8-bit value (the same float32 arithmetic).
+_SRGB_TO_LINEAR = (np.arange(256, dtype=np.float32) / 255.0) ** 2.2
+
+
 def srgb_to_linear(color) -> np.ndarray:
-    """sRGB 0-255 values to linear light in [0, 1] (float32, same shape)."""
-    return (np.asarray(color, dtype=np.float32) / 255.0) ** 2.2
+    """sRGB 0-255 values to linear light in [0, 1] (float32, same shape).
+
+    8-bit input is looked up in a table (a power per value costs about 0.05 s per million
+    colours; the previews convert the 2.7 million vertex colours at ``full`` once per view).
+    """
+    color = np.asarray(color)
+    if color.dtype == np.uint8:
+        return _SRGB_TO_LINEAR[color]
+    return (color.astype(np.float32) / 255.0) ** 2.2
 
 
 def linear_to_srgb(linear) -> np.ndarray:
