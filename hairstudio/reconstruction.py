@@ -207,6 +207,11 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
             rows.append((view.name, view.image, preview, results["segment"][view.name],
                          reconstruction.visible_mask(view.name, head),
                          report.get("views", {}).get(view.name, {}).get("iou")))
+        for name, camera in preview_cameras(cameras, head).items():
+            if name not in cameras:  # the sides no photo shows, drawn all the same
+                preview = render_strands_shaded(strands, camera, head_mesh=head.mesh,
+                                                width_px=STRAND_WIDTH_PX, vertex_colors=colors)
+                write_png(staging / f"preview_{name}.png", preview)
         reconstruction.forget_frames()
         write_png(staging / "compare.png", compare_sheet(rows))
         (staging / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
@@ -215,6 +220,36 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
             os.replace(staging / name, out_dir / name)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+
+
+def preview_cameras(cameras: dict, head) -> dict:
+    """A camera for every input view and every standard view the input lacks.
+
+    A missing standard view gets the first input camera's scale and image size, with the
+    head's centre where that camera shows it (no roll), so a one- to three-view project
+    still has ``preview_front/back/left/right.png``.
+
+    Parameters
+    ----------
+    cameras : dict of str to Camera
+    head : HeadModel
+
+    Returns
+    -------
+    dict of str to Camera
+        The input views first, then the missing standard views.
+    """
+    from hairstudio.core.camera import STANDARD_VIEWS, Camera
+
+    result = dict(cameras)
+    first = next(iter(cameras.values()))
+    centre = head.centre
+    principal = first.project(centre[None])[0]
+    for name in STANDARD_VIEWS:
+        if name not in result:
+            result[name] = Camera.standard(name, first.pixels_per_metre, centre, first.width,
+                                           first.height, principal=principal)
+    return result
 
 
 def make_report(reconstruction: Reconstruction, capture, head, preset: str, total_seconds: float,
