@@ -33,6 +33,10 @@ def _add_reconstruct_options(parser: argparse.ArgumentParser) -> None:
                         help="user strokes (default: a strokes.json beside the cameras file)")
     parser.add_argument("--debug", action="store_true",
                         help="also write OUTDIR/debug/ (the direction texture from five views)")
+    parser.add_argument("--obj", action="store_true",
+                        help="also write hair.obj (each segment an `l a b` record; large and slow)")
+    parser.add_argument("--usd-ascii", action="store_true",
+                        help="write the USD curves as text, hair.usda, instead of hair.usdc")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -46,7 +50,8 @@ def _run_reconstruct(cameras_json, out_dir, args) -> int:
                              seed=args.seed, shape=args.shape, texture=args.texture,
                              refine=not args.no_refine, head_path=args.head,
                              scalp_path=args.scalp, on_event=bar, strokes_path=args.strokes,
-                             debug=args.debug, strands_method=args.strands_method)
+                             debug=args.debug, strands_method=args.strands_method,
+                             obj=args.obj, usd_ascii=args.usd_ascii)
     finally:
         bar.close()
     ious = ", ".join(f"{name} {view['iou']:.3f}" for name, view in report["views"].items())
@@ -117,8 +122,11 @@ def _cmd_make_sample(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from hairstudio.bench import run_benchmark
+    from hairstudio.bench import bench_batch, format_batch, run_benchmark
 
+    if args.batch:
+        print(format_batch(bench_batch(Path(args.output) / "batch", subjects=args.batch_subjects)))
+        return 0
     return run_benchmark(args.presets, args.output, args.texture_sizes)
 
 
@@ -202,6 +210,52 @@ def _cmd_evaluate(args) -> int:
     return 0
 
 
+def _cmd_batch(args) -> int:
+    from hairstudio.batch.run import format_table, run_batch
+
+    options = {"seed": args.seed, "strands": args.strands, "shape": args.shape,
+               "texture": args.texture, "strands_method": args.strands_method}
+    document = run_batch(args.subjects, args.output, preset=args.preset, scheduler=args.scheduler,
+                         workers=args.workers, options=options, progress=not args.quiet)
+    print(format_table(document))
+    print(f"tables in {Path(args.output).resolve() / 'batch.json'} and batch.csv")
+    return 1 if document["counts"]["failed"] else 0
+
+
+def _add_batch_command(commands) -> None:
+    batch = commands.add_parser(
+        "batch", help="reconstruct many subjects on dask.distributed",
+        description="SUBJECTS: a folder of project folders (each with cameras.json) or a CSV / "
+                    "JSON manifest (columns subject, cameras, and optional seed, strands, shape, "
+                    "texture, strands_method). Each subject lands in OUT/<subject>/ when complete; "
+                    "OUT/batch.json and OUT/batch.csv list every subject's status, seconds, mask "
+                    "IoU and error. A rerun skips the subjects already done with the same "
+                    "inputs. Exit status 1 when a subject failed.")
+    batch.add_argument("subjects", metavar="SUBJECTS", help="folder of projects, or manifest .csv/.json")
+    batch.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
+    batch.add_argument("--preset", choices=("preview", "full"), default="preview")
+    batch.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="an existing dask scheduler (tcp://host:8786); OUT must be a folder "
+                            "every worker can write. Default: a LocalCluster on this machine")
+    batch.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="worker processes of the LocalCluster (default: one per core)")
+    batch.add_argument("--seed", type=int, default=None)
+    batch.add_argument("--strands", type=int, default=None)
+    batch.add_argument("--shape", choices=("database", "visual-hull"), default=None)
+    batch.add_argument("--texture", choices=("synthesis", "blend"), default=None)
+    batch.add_argument("--strands-method", choices=("paper", "simple"), default=None)
+    batch.add_argument("--quiet", action="store_true", help="no progress bar")
+    batch.set_defaults(func=_cmd_batch)
+
+
+def _cmd_check_usd(args) -> int:
+    from hairstudio.usd_check import check_usd, format_check
+
+    result = check_usd(args.file, blender=not args.no_blender)
+    print(format_check(args.file, result))
+    return 1 if result["problems"] else 0
+
+
 def _add_database_command(commands) -> None:
     database = commands.add_parser(
         "database", help="the hair database retrieval searches (build, list, import, show)",
@@ -275,9 +329,14 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--texture-sizes", nargs="*", type=int, default=[], metavar="S",
                        help="also time the texture synthesis alone at these texture sizes "
                             "(e.g. 512 1024 2048)")
+    bench.add_argument("--batch", action="store_true",
+                       help="instead: `batch` throughput at preview with 1 and then 2 workers")
+    bench.add_argument("--batch-subjects", type=int, default=4, metavar="N",
+                       help="subjects of --batch (the sample with N seeds; default 4)")
     bench.set_defaults(func=_cmd_bench)
 
     _add_database_command(commands)
+    _add_batch_command(commands)
 
     evaluate = commands.add_parser(
         "evaluate", help="compare a result's strands with ground-truth strands",
@@ -290,6 +349,16 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--cameras", default=None, metavar="CAMERAS_JSON",
                           help="the capture's cameras.json (default: the one report.json names)")
     evaluate.set_defaults(func=_cmd_evaluate)
+
+    check = commands.add_parser(
+        "check-usd", help="check a hair.usdc / hair.usda (with pxr, and in Blender when bpy is there)",
+        description="Checks the file's layout with pxr and imports it into Blender (bpy, in a "
+                    "subprocess: $HAIRSTUDIO_BLENDER_PYTHON, this Python, or .venv-blender): "
+                    "one CURVES object with the file's counts, bounding box and radius. "
+                    "Exit status 1 when something is wrong.")
+    check.add_argument("file", metavar="FILE", help="a .usdc, .usda or .usd file")
+    check.add_argument("--no-blender", action="store_true", help="only the pxr check")
+    check.set_defaults(func=_cmd_check_usd)
 
     from hairstudio.experiments.cases import CASE_NAMES
 

@@ -30,7 +30,8 @@ from hairstudio.io.images import write_png
 from hairstudio.io.mesh_files import write_mesh
 from hairstudio.io.strand_formats import write_data, write_hair, write_obj, write_ply
 from hairstudio.io.strokes_file import FILE_NAME as STROKES_NAME, Strokes, read_strokes
-from hairstudio.render import render_strands_shaded, srgb_to_linear
+from hairstudio.render import rasterize_strands, render_strands_shaded, srgb_to_linear
+from hairstudio.usd_export import write_hair_usd
 from hairstudio.stages.graph import (COLOR_NODE, FINAL_NODE, STAGE_ORDER, build_pipeline, preset_params,
                                      strands_method_overrides)
 
@@ -52,6 +53,7 @@ class Reconstruction:
     results: dict
     seconds: dict
     peak_bytes: dict = field(default_factory=dict)
+    _frames: dict = field(default_factory=dict, repr=False)
     _visible_masks: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -59,12 +61,29 @@ class Reconstruction:
         """The final strands (after the mask constraint)."""
         return self.results[FINAL_NODE].strands
 
+    def strand_frame(self, view: str):
+        """The final strands rasterized in ``view`` at the masks' strand width (a StrandRaster).
+
+        Drawn once and kept, so that the report's mask IoU, ``compare.png`` and the previews
+        share it (at ``full`` each drawing of 2.7 million points costs about half a second);
+        :meth:`forget_frames` frees them.
+        """
+        if view not in self._frames:
+            camera = self.results["cameras"][view]
+            self._frames[view] = rasterize_strands(self.strands, camera, STRAND_WIDTH_PX)
+        return self._frames[view]
+
+    def forget_frames(self) -> None:
+        """Free the rasterizations :meth:`strand_frame` keeps."""
+        self._frames.clear()
+
     def visible_mask(self, view: str, head) -> np.ndarray:
         """(H, W) bool: the hair mask a photo of the final strands would have in ``view``
         (computed once; the report's IoU and ``compare.png`` share it)."""
         if view not in self._visible_masks:
             camera = self.results["cameras"][view]
-            self._visible_masks[view] = visible_hair_mask(self.strands, camera, head.mesh)
+            self._visible_masks[view] = visible_hair_mask(self.strands, camera, head.mesh,
+                                                          frame=self.strand_frame(view))
         return self._visible_masks[view]
 
     @property
@@ -149,11 +168,15 @@ def run_pipeline(pipeline, on_event: Callable[[StageEvent], None] | None = None,
     return Reconstruction(results, seconds, peaks)
 
 
-def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report: dict) -> None:
+def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report: dict,
+                  obj: bool = False, usd_ascii: bool = False) -> None:
     """Write the contract's outputs into ``out_dir``.
 
-    Everything is written into a hidden staging folder first and moved into place at the
-    end, ``report.json`` last, so a failed run never leaves output that looks complete.
+    ``hair.usdc`` (``hair.usda`` with ``usd_ascii``), ``hair.data``, ``hair.hair``,
+    ``hair.ply``, and ``hair.obj`` only with ``obj``. Everything is written into a hidden
+    staging folder first and moved into place at the end, ``report.json`` last, so a failed
+    run never leaves output that looks complete. (Writing the strand files in a second
+    thread while the previews are drawn was tried: no faster on two busy cores.)
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -169,13 +192,17 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
         write_hair(staging / "hair.hair", strands,
                    colors=None if colors is None else srgb_to_linear(colors))
         write_ply(staging / "hair.ply", strands, colors)
-        write_obj(staging / "hair.obj", strands)
+        write_hair_usd(staging / ("hair.usda" if usd_ascii else "hair.usdc"), results, strands,
+                       head, colors)
+        if obj:
+            write_obj(staging / "hair.obj", strands)
         write_mesh(staging / "shape.ply", results["clip"])
         write_png(staging / "texture.png", results["synthesize"].color)
         rows = []
         for view in capture.views:
             preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.mesh,
-                                            width_px=STRAND_WIDTH_PX, vertex_colors=colors)
+                                            width_px=STRAND_WIDTH_PX, vertex_colors=colors,
+                                            frame=reconstruction.strand_frame(view.name))
             write_png(staging / f"preview_{view.name}.png", preview)
             rows.append((view.name, view.image, preview, results["segment"][view.name],
                          reconstruction.visible_mask(view.name, head),
@@ -185,6 +212,7 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
                 preview = render_strands_shaded(strands, camera, head_mesh=head.mesh,
                                                 width_px=STRAND_WIDTH_PX, vertex_colors=colors)
                 write_png(staging / f"preview_{name}.png", preview)
+        reconstruction.forget_frames()
         write_png(staging / "compare.png", compare_sheet(rows))
         (staging / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
         names = sorted(p.name for p in staging.iterdir() if p.name != "report.json") + ["report.json"]
@@ -270,7 +298,8 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
                 seed: int = 0, shape: str = "database", texture: str = "synthesis",
                 refine: bool = True, head_path=None, scalp_path=None,
                 on_event: Callable[[StageEvent], None] | None = None, strokes_path=None,
-                debug: bool = False, strands_method: str = "paper") -> dict:
+                debug: bool = False, strands_method: str = "paper", obj: bool = False,
+                usd_ascii: bool = False) -> dict:
     """Reconstruct the hair of ``cameras_json`` into ``out_dir``; returns the report.
 
     Raises
@@ -281,7 +310,8 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
     ``strokes_path`` (default: a ``strokes.json`` beside ``cameras_json``) holds the user's
     strokes; ``debug`` also writes ``OUTDIR/debug/`` (the direction texture in five views).
     ``strands_method`` is ``paper`` (field, guides, skinned fill, helix detail, mask
-    constraint) or ``simple`` (the foundation's field and growth).
+    constraint) or ``simple`` (the foundation's field and growth). ``obj`` also writes
+    ``hair.obj``; ``usd_ascii`` writes ``hair.usda`` instead of ``hair.usdc``.
     """
     started = time.perf_counter()
     capture, head = load_inputs(cameras_json, head_path, scalp_path)
@@ -308,5 +338,5 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
     report["orient"] = reconstruction.results["orient"].stats
     if debug:
         write_debug(out_dir, reconstruction)
-    write_outputs(out_dir, reconstruction, capture, head, report)
+    write_outputs(out_dir, reconstruction, capture, head, report, obj=obj, usd_ascii=usd_ascii)
     return report
