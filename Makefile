@@ -25,7 +25,7 @@ $(BLENDER_VENV)/.installed: tools/blender-requirements.txt
 	$(BLENDER_VENV)/bin/pip install --quiet -r tools/blender-requirements.txt
 	touch $@
 
-install: system-deps $(VENV)/.installed $(BLENDER_VENV)/.installed
+install: system-deps $(VENV)/.installed
 
 # The window on the bundled sample when there is a display, else the headless reconstruction.
 demo: install
@@ -36,7 +36,8 @@ demo: install
 		$(BIN)/hairstudio demo --headless $(DEMO_OUT); \
 	fi
 
-test: install
+# The tests also import a result into a real Blender (bpy, ~800 MB, Python 3.11 only).
+test: install $(BLENDER_VENV)/.installed
 	$(BIN)/python -m pytest -q
 
 bench: install
