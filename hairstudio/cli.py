@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
+import warnings
 from pathlib import Path
 
-from hairstudio.core.errors import InputError
+from hairstudio.core.errors import InputError, InputWarning
 from hairstudio.resources import sample_cameras
 
 
@@ -260,12 +262,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+@contextlib.contextmanager
+def input_warnings_printed():
+    """Print each InputWarning (an implausible input) as one line on stderr, every time."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, InputWarning):
+            print(f"hairstudio: warning: {message}", file=sys.stderr)
+        else:
+            original(message, category, filename, lineno, file, line)
+
+    original = warnings.showwarning
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", InputWarning)
+        warnings.showwarning = show
+        yield
+
+
 def main(argv=None) -> int:
     """Entry point; returns the exit status (2 for a user's mistake)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        with input_warnings_printed():
+            return args.func(args)
     except InputError as error:
         print(f"hairstudio: error: {error}", file=sys.stderr)
         return 2

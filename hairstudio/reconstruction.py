@@ -72,7 +72,8 @@ def load_strokes(cameras_json, capture, strokes_path=None) -> Strokes:
     path = Path(strokes_path) if strokes_path else Path(cameras_json).parent / STROKES_NAME
     if strokes_path is None and not path.is_file():
         return Strokes()
-    return read_strokes(path, [view.name for view in capture.views])
+    return read_strokes(path, [view.name for view in capture.views],
+                        {view.name: (view.camera.width, view.camera.height) for view in capture.views})
 
 
 def write_debug(out_dir, reconstruction: Reconstruction) -> list:

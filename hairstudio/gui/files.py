@@ -6,25 +6,34 @@ written) is shown in a message box, never as a traceback.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 from PyQt6.QtCore import QThread, Qt, pyqtSignal
 from PyQt6.QtGui import QPainter
 from PyQt6.QtWidgets import QApplication, QFileDialog
 
-from hairstudio.core.errors import InputError
+from hairstudio.core.errors import InputError, InputWarning
 from hairstudio.io.project_file import SUFFIX
 
 
 def load_session(path, runner, cache=None, **kwargs):
-    """A session for a project or cameras.json; raises InputError."""
+    """A session for a project or cameras.json; raises InputError.
+
+    The warnings about implausible input (:class:`~hairstudio.core.errors.InputWarning`)
+    are kept in the session's ``input_warnings`` for the window's log.
+    """
     from hairstudio.gui.session import Session
 
     QApplication.setOverrideCursor(Qt.CursorShape.WaitCursor)
     try:
-        return Session.open(path, runner=runner, cache=cache, **kwargs)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", InputWarning)
+            session = Session.open(path, runner=runner, cache=cache, **kwargs)
     finally:
         QApplication.restoreOverrideCursor()
+    session.input_warnings = [str(w.message) for w in caught if issubclass(w.category, InputWarning)]
+    return session
 
 
 def open_path(window, path) -> bool:

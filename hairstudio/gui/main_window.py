@@ -143,6 +143,8 @@ class MainWindow(QMainWindow):
         self._autosaved_edits = session.edits
         self._update_title()
         actions.update_recent(self)
+        for text in getattr(session, "input_warnings", ()):
+            self.append_log(text, "warning")
 
     # --- edits (each one undoable) -------------------------------------------------------
     def remember_recent(self, path) -> None:

@@ -10,7 +10,36 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from hairstudio.stages.graph import GRAPH, STAGE_ORDER
+from hairstudio.stages.graph import GRAPH, PRESETS, STAGE_ORDER
+
+
+def project_params(project, path) -> tuple[dict, list]:
+    """The params of a read project, by node, and the fields this version lacks.
+
+    Raises
+    ------
+    InputError
+        Naming ``path`` and the field (``project.json.params.grow.strand_count: expected
+        int, not 'many'``).
+    """
+    from hairstudio.core.errors import InputError
+    from hairstudio.io.project_file import dataclass_types, decode_params
+
+    classes = {name: stage.Params for name, (stage, _) in GRAPH.items()}
+    types = dataclass_types(classes.values())
+    params, dropped = {}, []
+    for node, data in project.params.items():
+        if node not in classes:
+            continue
+        where = f"project.json.params.{node}"
+        try:
+            params[node], lost = decode_params(classes[node], data, types, where)
+        except InputError as error:
+            raise InputError(path, error.problem) from None
+        except RecursionError:
+            raise InputError(path, f"{where}: nested too deeply") from None
+        dropped += [f"{node}.{name}" for name in lost]
+    return params, dropped
 
 
 class ProjectFiles:
@@ -29,7 +58,7 @@ class ProjectFiles:
         """A session (of ``cls``) from a project file or a ``cameras.json``; raises InputError."""
         from hairstudio.head import HeadModel
         from hairstudio.io.cameras_file import read_cameras
-        from hairstudio.io.project_file import SUFFIX, dataclass_types, decode_params, read_project
+        from hairstudio.io.project_file import SUFFIX, read_project
 
         path = Path(path)
         if path.suffix != SUFFIX:
@@ -37,13 +66,12 @@ class ProjectFiles:
             session._load_strokes_beside(path)
             return session
         project = read_project(path)
-        classes = {name: stage.Params for name, (stage, _) in GRAPH.items()}
-        types = dataclass_types(classes.values())
-        params, dropped = {}, []
-        for node, data in project.params.items():
-            if node in classes:
-                params[node], lost = decode_params(classes[node], data, types, f"params.{node}")
-                dropped += [f"{node}.{name}" for name in lost]
+        params, dropped = project_params(project, path)
+        if project.preset not in PRESETS:
+            from hairstudio.core.errors import InputError
+
+            raise InputError(path, f"project.json.preset: expected one of {', '.join(PRESETS)}, "
+                                   f"not {project.preset!r}")
         kwargs.setdefault("preset", project.preset)
         session = cls(project.capture, HeadModel.reference(), params=params,
                       project_path=str(path), **kwargs)
@@ -61,7 +89,8 @@ class ProjectFiles:
         path = cameras_json.parent / FILE_NAME
         if not path.is_file():
             return
-        strokes = read_strokes(path, self.capture.names)
+        strokes = read_strokes(path, self.capture.names,
+                               {v.name: (v.camera.width, v.camera.height) for v in self.capture.views})
         self.pipeline.set_params("segment", dataclasses.replace(
             self.params("segment"), strokes=strokes.segment_strokes()))
         if self.supports_direction_strokes:

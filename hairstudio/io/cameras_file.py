@@ -11,11 +11,16 @@ import numpy as np
 
 from hairstudio.core.camera import Camera
 from hairstudio.core.capture import Capture, View
-from hairstudio.core.errors import InputError
+from hairstudio.core.errors import InputError, check_keys
 from hairstudio.io.images import read_image, read_mask
+from hairstudio.io.masks import check_hair_mask, check_mask_areas
 
 FORMAT = "hairstudio-cameras"
 VERSION = 1
+#: The keys of the file's top level and of a ``views`` entry; any other is refused (a
+#: misspelt ``mask`` would otherwise be a view without its mask).
+TOP_KEYS = ("format", "version", "views")
+VIEW_KEYS = ("name", "image", "mask", "width", "height", "P", "direction")
 
 # Tolerances on the contract: |direction| = 1 and direction orthogonal to P's rows.
 _UNIT_TOLERANCE = 1e-3
@@ -33,6 +38,7 @@ def parse_camera(entry: dict, path, index: int) -> Camera:
     where = f"views[{index}]"
     if not isinstance(entry, dict):
         raise InputError(path, f"{where}: expected an object")
+    check_keys(entry, VIEW_KEYS, path, where)
     name = entry.get("name")
     if not isinstance(name, str) or not name:
         raise InputError(path, f"{where}.name: expected a non-empty string")
@@ -43,7 +49,7 @@ def parse_camera(entry: dict, path, index: int) -> Camera:
             raise InputError(path, f"{where}.{size_field}: expected a positive integer")
     try:
         P = np.array(entry.get("P"), dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(path, f"{where}.P: expected a 2x4 matrix of numbers") from None
     if P.shape != (2, 4) or not np.isfinite(P).all():
         raise InputError(path, f"{where}.P: expected a 2x4 matrix of finite numbers")
@@ -53,7 +59,7 @@ def parse_camera(entry: dict, path, index: int) -> Camera:
         raise InputError(path, f"{where}.P: the rows of P are zero or parallel (not a camera)")
     try:
         direction = np.array(entry.get("direction"), dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(path, f"{where}.direction: expected 3 numbers") from None
     if direction.shape != (3,) or not np.isfinite(direction).all():
         raise InputError(path, f"{where}.direction: expected 3 finite numbers")
@@ -92,10 +98,13 @@ def read_cameras(path, load_images: bool = True) -> Capture:
         raise InputError(path, "camera file not found")
     try:
         document = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
         raise InputError(path, f"not valid JSON ({error})") from None
+    except OSError as error:
+        raise InputError(path, f"cannot read the camera file ({error.strerror or error})") from None
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise InputError(path, f'not a camera file ("format" must be "{FORMAT}")')
+    check_keys(document, TOP_KEYS, path)
     if document.get("version") != VERSION:
         raise InputError(path, f"unsupported version {document.get('version')!r} (expected {VERSION})")
     entries = document.get("views")
@@ -125,10 +134,11 @@ def read_cameras(path, load_images: bool = True) -> Capture:
             if mask_path is not None:
                 hair_mask = read_mask(mask_path)
                 _check_size(mask_path, hair_mask, camera)
-                if not hair_mask.any():
-                    raise InputError(mask_path, "the hair mask is empty (no non-zero pixel)")
+                check_hair_mask(mask_path, hair_mask)
         views.append(View(camera.name, camera, image, hair_mask,
                           str(image_path), None if mask_path is None else str(mask_path)))
+    check_mask_areas({v.name: v.hair_mask for v in views if v.hair_mask is not None},
+                     {v.name: v.mask_path for v in views})
     return Capture(tuple(views), str(path))
 
 

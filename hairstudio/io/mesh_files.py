@@ -525,8 +525,9 @@ def read_mesh(path) -> TriangleMesh:
     """
     path = Path(path)
     suffix = path.suffix.lower()
-    if suffix == ".obj":
-        return _read_obj_mesh(path)
-    if suffix == ".ply":
-        return _read_ply_mesh(path)
-    raise InputError(path, f"unknown mesh format {path.suffix!r} (use .obj or .ply)")
+    if suffix not in (".obj", ".ply"):
+        raise InputError(path, f"unknown mesh format {path.suffix!r} (use .obj or .ply)")
+    mesh = _read_obj_mesh(path) if suffix == ".obj" else _read_ply_mesh(path)
+    if not np.isfinite(mesh.vertices).all():
+        raise InputError(path, "some vertices are not finite numbers (NaN or infinity)")
+    return mesh

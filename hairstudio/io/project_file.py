@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import sys
 import tempfile
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -28,7 +30,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from hairstudio.core.capture import Capture
-from hairstudio.core.errors import InputError
+from hairstudio.core.errors import InputError, check_keys
 from hairstudio.io.atomic import atomic_write
 from hairstudio.io.cameras_file import camera_entry, read_cameras
 from hairstudio.io.images import encode_png
@@ -38,6 +40,8 @@ FORMAT = "hairstudio-project"
 VERSION = 1
 SUFFIX = ".hairstudio"
 _MEMBERS = ("project.json", "cameras.json", "strokes.json")
+#: The keys of ``project.json``'s top level; any other is refused.
+TOP_KEYS = ("format", "version", "preset", "selected", "params", "extras")
 
 
 @dataclass
@@ -104,11 +108,18 @@ def decode_value(data, types: Mapping[str, type], where: str = "") -> Any:
     if isinstance(data, list):
         return tuple(decode_value(v, types, where) for v in data)
     if isinstance(data, dict) and "__type__" in data:
-        kind = types.get(data["__type__"]) or _moved_type(data["__type__"], types)
+        name = data["__type__"]
+        kind = (types.get(name) or _moved_type(name, types)) if isinstance(name, str) else None
         if kind is None:
-            raise InputError(None, f"{where}: unknown parameter type {data['__type__']!r}")
-        values, _ = _decode_fields(kind, data.get("fields", {}), types, where)
-        return kind(**values)
+            raise InputError(None, f"{where}: unknown parameter type {name!r}")
+        fields = data.get("fields", {})
+        if not isinstance(fields, Mapping):
+            raise InputError(None, f"{where}.fields: expected an object")
+        values, _ = _decode_fields(kind, fields, types, where)
+        try:
+            return kind(**values)
+        except (TypeError, ValueError) as error:
+            raise InputError(None, f"{where}: {error}") from None
     if isinstance(data, dict):
         return {k: decode_value(v, types, where) for k, v in data.items()}
     return data
@@ -125,9 +136,47 @@ def _moved_type(name, types: Mapping[str, type]) -> type | None:
 
 
 def _decode_fields(kind: type, data: Mapping, types, where: str):
-    names = {f.name for f in dataclasses.fields(kind)}
-    values = {k: decode_value(v, types, f"{where}.{k}") for k, v in data.items() if k in names}
-    return values, sorted(set(data) - names)
+    fields = {f.name: f for f in dataclasses.fields(kind)}
+    values = {k: _typed(decode_value(v, types, f"{where}.{k}"), fields[k], f"{where}.{k}")
+              for k, v in data.items() if k in fields}
+    return values, sorted(str(k) for k in set(data) - set(fields))
+
+
+def _typed(value, spec: dataclasses.Field, where: str):
+    """``value`` checked against the type of the field's default (an int where a float is
+    expected becomes a float); raises InputError naming the field when it does not fit."""
+    default = spec.default
+    if default is dataclasses.MISSING and spec.default_factory is not dataclasses.MISSING:
+        default = spec.default_factory()
+    if default is dataclasses.MISSING or default is None:
+        return value
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(default, int):
+        ok = number and isinstance(value, int)
+    elif isinstance(default, float):
+        ok = number and _finite(value)
+        value = float(value) if ok else value
+    elif isinstance(default, str):
+        ok = isinstance(value, str)
+    elif isinstance(default, tuple):
+        ok = isinstance(value, tuple)
+    elif dataclasses.is_dataclass(default):
+        ok = isinstance(value, type(default))
+    else:
+        ok = True
+    if not ok:
+        expected = "a finite number" if isinstance(default, float) else type(default).__name__
+        raise InputError(None, f"{where}: expected {expected}, not {value!r:.60}")
+    return value
+
+
+def _finite(number) -> bool:
+    try:
+        return math.isfinite(float(number))
+    except OverflowError:
+        return False
 
 
 def encode_params(params) -> dict:
@@ -265,7 +314,8 @@ def read_project(path, folder=None) -> Project:
     Raises
     ------
     InputError
-        For a missing file, a file that is not a project, or a bad photo or camera in it.
+        For a missing file, a file that is not a project, an unknown key or a wrong type in
+        its ``project.json`` (named), or a bad photo or camera in it.
     """
     path = Path(path)
     if not path.is_file():
@@ -275,27 +325,41 @@ def read_project(path, folder=None) -> Project:
             names = set(archive.namelist())
             if "project.json" not in names or "cameras.json" not in names:
                 raise InputError(path, "not a hairstudio project (no project.json in it)")
-            document = json.loads(archive.read("project.json").decode("utf-8"))
+            text = archive.read("project.json")
             folder = Path(folder) if folder is not None else Path(
                 tempfile.mkdtemp(prefix="hairstudio-project-"))
             folder.mkdir(parents=True, exist_ok=True)
             for name in names:
                 # Only flat member names: an archive must not write outside the folder.
-                if "/" in name or "\\" in name or name.startswith("."):
+                if "/" in name or "\\" in name or name.startswith(".") or "\0" in name:
                     continue
                 if name in _MEMBERS or name.lower().endswith(".png"):
                     (folder / name).write_bytes(archive.read(name))
-    except (zipfile.BadZipFile, OSError) as error:
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, OSError, EOFError, RuntimeError,
+            NotImplementedError, ValueError, zlib.error) as error:
+        # (RuntimeError: an encrypted member; NotImplementedError: an unknown compression)
         raise InputError(path, f"not a hairstudio project ({error})") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+    try:
+        document = json.loads(text.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as error:
         raise InputError(path, f"project.json is not valid JSON ({error})") from None
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         raise InputError(path, f'not a hairstudio project ("format" must be "{FORMAT}")')
     if document.get("version") != VERSION:
         raise InputError(path, f"unsupported project version {document.get('version')!r}")
+    check_keys(document, TOP_KEYS, path, "project.json")
     params = document.get("params", {})
-    if not isinstance(params, dict):
-        raise InputError(path, "params: expected an object")
+    if not isinstance(params, dict) or not all(isinstance(v, dict) for v in params.values()):
+        raise InputError(path, "project.json.params: expected an object of stage name to an "
+                               "object of its parameters")
+    preset = document.get("preset", "preview")
+    if not isinstance(preset, str):
+        raise InputError(path, f"project.json.preset: expected a preset name, not {preset!r}")
+    selected = document.get("selected")
+    if selected is not None and not isinstance(selected, str):
+        raise InputError(path, "project.json.selected: expected a stage name or null")
+    extras = document.get("extras") or {}
+    if not isinstance(extras, dict):
+        raise InputError(path, "project.json.extras: expected an object")
     capture = read_cameras(folder / "cameras.json")
-    return Project(capture, str(document.get("preset", "preview")), params,
-                   document.get("selected"), str(path), dict(document.get("extras") or {}))
+    return Project(capture, preset, params, selected, str(path), dict(extras))

@@ -563,13 +563,17 @@ def read_strands(path) -> Strands:
     Raises
     ------
     InputError
-        Unknown suffix, or anything the format's reader rejects.
+        Unknown suffix, a vertex that is not a finite number, or anything the format's
+        reader rejects.
     """
     path = Path(path)
     reader = _READERS.get(path.suffix.lower())
     if reader is None:
         raise InputError(path, f"unknown strand format {path.suffix!r} (use {', '.join(_READERS)})")
-    return reader(path)
+    strands = reader(path)
+    if not np.isfinite(strands.points).all():
+        raise InputError(path, "some strand vertices are not finite numbers (NaN or infinity)")
+    return strands
 
 
 def write_strands(path, strands: Strands) -> None:

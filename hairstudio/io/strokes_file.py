@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hairstudio.core.errors import InputError
+from hairstudio.core.errors import InputError, check_keys, warn_input
 from hairstudio.io.atomic import atomic_write
 
 FORMAT = "hairstudio-strokes"
@@ -23,6 +23,9 @@ FILE_NAME = "strokes.json"
 KINDS = ("hair", "not_hair", "direction")
 #: Points a stroke of each kind needs at least (a direction needs a start and an end).
 MIN_POINTS = {"hair": 1, "not_hair": 1, "direction": 2}
+#: The keys of the file's top level; any other is refused (a misspelt ``views`` would
+#: otherwise read as "no strokes").
+TOP_KEYS = ("format", "version", "views")
 
 
 @dataclass(frozen=True)
@@ -58,15 +61,25 @@ def _polyline(value, path, where: str, min_points: int) -> tuple:
         raise InputError(path, f"{where}: expected a list of at least {min_points} [u, v] points")
     points = []
     for k, point in enumerate(value):
-        if (not isinstance(point, list) or len(point) != 2
-                or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in point)
-                or not all(math.isfinite(x) for x in point)):
+        try:
+            valid = (isinstance(point, list) and len(point) == 2
+                     and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in point)
+                     and all(math.isfinite(float(x)) for x in point))
+        except OverflowError:  # an integer too large for a float
+            valid = False
+        if not valid:
             raise InputError(path, f"{where}[{k}]: expected [u, v], two finite numbers (pixels)")
         points.append((float(point[0]), float(point[1])))
     return tuple(points)
 
 
-def parse_strokes(document, path=None, view_names=None) -> Strokes:
+def _clipped(line: tuple, size) -> tuple:
+    """``line``'s points moved into the image of ``size`` (width, height), pixel centres."""
+    width, height = size
+    return tuple((min(max(u, 0.0), width - 1.0), min(max(v, 0.0), height - 1.0)) for u, v in line)
+
+
+def parse_strokes(document, path=None, view_names=None, sizes=None) -> Strokes:
     """Validate a parsed ``strokes.json`` document.
 
     Parameters
@@ -77,6 +90,9 @@ def parse_strokes(document, path=None, view_names=None) -> Strokes:
         Named in error messages.
     view_names : iterable of str, optional
         The capture's views; a stroke in another view is an error.
+    sizes : dict of str to (int, int), optional
+        Each view's image (width, height): points outside it are moved onto its border,
+        with an :class:`~hairstudio.core.errors.InputWarning` naming the file.
 
     Raises
     ------
@@ -90,7 +106,10 @@ def parse_strokes(document, path=None, view_names=None) -> Strokes:
         raise InputError(path, f"format: expected {FORMAT!r} (got {document.get('format')!r})")
     if document.get("version") != VERSION:
         raise InputError(path, f"version: expected {VERSION} (got {document.get('version')!r})")
-    views = document.get("views", {})
+    check_keys(document, TOP_KEYS, path)
+    if "views" not in document:
+        raise InputError(path, "views: missing (an object of view name to strokes; {} for none)")
+    views = document["views"]
     if not isinstance(views, dict):
         raise InputError(path, "views: expected an object of view name to strokes")
     known = None if view_names is None else list(view_names)
@@ -111,12 +130,20 @@ def parse_strokes(document, path=None, view_names=None) -> Strokes:
                 raise InputError(path, f"views.{view}.{kind}: expected a list of polylines")
             parsed[kind] = tuple(_polyline(line, path, f"views.{view}.{kind}[{k}]",
                                            MIN_POINTS[kind]) for k, line in enumerate(lines))
+            if sizes is not None and view in sizes:
+                clipped = tuple(_clipped(line, sizes[view]) for line in parsed[kind])
+                outside = sum(a != b for a, b in zip(clipped, parsed[kind]))
+                if outside:
+                    width, height = sizes[view]
+                    warn_input(path, f"views.{view}.{kind}: {outside} stroke(s) run outside the "
+                                     f"{width}x{height} image; clipped to its border")
+                parsed[kind] = clipped
         result[view] = parsed
     return Strokes(result)
 
 
-def read_strokes(path, view_names=None) -> Strokes:
-    """Read and validate a ``strokes.json``.
+def read_strokes(path, view_names=None, sizes=None) -> Strokes:
+    """Read and validate a ``strokes.json`` (see :func:`parse_strokes`).
 
     Raises
     ------
@@ -135,7 +162,9 @@ def read_strokes(path, view_names=None) -> Strokes:
     except json.JSONDecodeError as error:
         raise InputError(path, f"not valid JSON (line {error.lineno}, column {error.colno}: "
                                f"{error.msg})") from error
-    return parse_strokes(document, path, view_names)
+    except RecursionError:
+        raise InputError(path, "not valid JSON (nested too deeply)") from None
+    return parse_strokes(document, path, view_names, sizes)
 
 
 def strokes_document(strokes: Strokes) -> dict:
