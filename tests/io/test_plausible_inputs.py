@@ -153,7 +153,7 @@ def test_a_project_with_a_wrong_key_or_type_is_refused(tmp_path, change, message
      r"params.cameras.adjustments: unknown parameter type"),
     ({"cameras": {"adjustments": [{"__type__": "hairstudio.stages.inputs.cameras:CameraAdjustment",
                                    "fields": {"view": "front", "shift_u": "left"}}]}},
-     r"adjustments.shift_u: expected a finite number"),
+     r"params.cameras.adjustments.shift_u: expected a finite number"),
 ])
 def test_a_project_parameter_of_the_wrong_type_names_the_file_and_field(tmp_path, params, message):
     from hairstudio.gui.project import project_params
