@@ -16,7 +16,8 @@ is not honoured within its grace time, and restarts it.
 Messages from the worker are tuples: ``("sources", keys)``, ``("started", run_id)``,
 ``("event", run_id, StageEvent)``, ``("result", run_id, node, key, value)``,
 ``("failed", run_id, node, message, details)``, ``("done", run_id, status, worker_keys,
-stopped_at)`` with status ``finished``, ``cancelled`` or ``failed`` and the ``time.monotonic()``
+stopped_at)`` with status ``finished``, ``cancelled``, ``failed`` or ``lost`` (the worker process
+died, killed or crashed in a C extension; the client starts a new one) and the ``time.monotonic()``
 at which the work stopped (one clock for all processes), ``("log", text)`` and
 ``("error", text)``. Qt-free.
 """
@@ -42,6 +43,8 @@ _RUN_IDS = itertools.count(1)
 CACHE_CAPACITY = 40
 #: How much lower the worker process's priority is than the window's (POSIX nice).
 WORKER_NICENESS = 10
+#: Share of the machine's memory the worker process may address (see worker_memory_limit).
+WORKER_MEMORY_SHARE = 0.6
 #: Least seconds between two plain progress messages of one node (previews always go).
 PROGRESS_INTERVAL = 0.05
 
@@ -183,6 +186,41 @@ class Worker:
         self.send(("done", run_id, status, self.cache.keys(), time.monotonic()))
 
 
+def worker_memory_limit() -> int | None:
+    """Bytes of address space the worker may use: ``$HAIRSTUDIO_WORKER_MEMORY_GB``, else
+    :data:`WORKER_MEMORY_SHARE` of the machine's memory (None when unknown).
+
+    A parameter far out of range (a 10^9-strand count, a 50,000-texel texture) then ends
+    its stage with a MemoryError, shown as a failed stage, instead of taking the machine's
+    memory from the window and everything else.
+    """
+    text = os.environ.get("HAIRSTUDIO_WORKER_MEMORY_GB")
+    if text:
+        try:
+            return int(float(text) * 2**30)
+        except ValueError:
+            return None
+    try:
+        return int(WORKER_MEMORY_SHARE * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def limit_memory(limit: int | None) -> None:
+    """Cap this process's address space at ``limit`` bytes (POSIX; nothing elsewhere)."""
+    if not limit:
+        return
+    try:
+        import resource
+
+        soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+        if hard != resource.RLIM_INFINITY:
+            limit = min(limit, hard)
+        resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    except (ImportError, ValueError, OSError):
+        pass
+
+
 def _process_main(connection, cancel_upto) -> None:
     """The worker process: handle messages until ``quit`` or the window goes away."""
     try:
@@ -190,6 +228,7 @@ def _process_main(connection, cancel_upto) -> None:
         os.nice(WORKER_NICENESS)
     except (AttributeError, OSError):
         pass
+    limit_memory(worker_memory_limit())
     worker = Worker(connection.send, lambda run_id: cancel_upto.value >= run_id)
     while True:
         try:
@@ -278,7 +317,7 @@ class EngineClient:
                     if not self._connection.poll(0):
                         break
         except (EOFError, OSError):
-            messages.extend(self._restart("the engine stopped unexpectedly"))
+            messages.extend(self._restart("the engine stopped unexpectedly; restarted it", "lost"))
         messages.extend(self._check_cancel())
         return messages
 
@@ -297,7 +336,7 @@ class EngineClient:
             self._connection.send(message)
         except (BrokenPipeError, EOFError, OSError):
             # The worker died (killed, or a crash in a C extension): a fresh one gets it.
-            reported = self._restart("the engine stopped unexpectedly; restarted it")
+            reported = self._restart("the engine stopped unexpectedly; restarted it", "lost")
             self.start()
             if message[0] != "sources":
                 self._connection.send(message)
@@ -330,8 +369,10 @@ class EngineClient:
                                  "restarted the engine")
         return []
 
-    def _restart(self, why: str) -> list:
-        """Kill the worker (the next :meth:`pump` starts a fresh one); its runs end as cancelled."""
+    def _restart(self, why: str, status: str = "cancelled") -> list:
+        """Kill the worker (the next :meth:`pump` starts a fresh one); its runs end with
+        ``status``: ``cancelled`` (a stage did not honour a cancel), ``lost`` (the worker
+        died: the session runs them again)."""
         ended = sorted(self._sent_runs)
         self._kill()
         self.restarts += 1
@@ -340,7 +381,7 @@ class EngineClient:
         self.worker_keys = set()
         # Report at once: starting the new process takes a second, the user should not wait.
         stopped = time.monotonic()
-        return [("log", why)] + [("done", run_id, "cancelled", [], stopped) for run_id in ended]
+        return [("log", why)] + [("done", run_id, status, [], stopped) for run_id in ended]
 
     def _kill(self, wait: bool = False) -> None:
         if self._process is not None:

@@ -21,7 +21,8 @@ from hairstudio.gui.pipeline_panel import PipelinePanel
 from hairstudio.gui.state import AppState
 from hairstudio.gui.viewport import Viewport
 
-
+#: Seconds after an edit lands until it is autosaved (edits in between go with it).
+AUTOSAVE_AFTER_EDIT = 1.0
 
 class MainWindow(QMainWindow):
     """The hairstudio window around a session.
@@ -33,9 +34,15 @@ class MainWindow(QMainWindow):
         Recent files, settings and autosave (default: the user's state folder).
     ask : callable, optional
         ``ask(kind, title, text, buttons) -> button``; default a QMessageBox (tests answer).
+    autosave_seconds : float, optional
+        Seconds between autosaves; default the ``autosave_seconds`` setting of ``state``
+        (:meth:`AppState.autosave_seconds`, 60). Besides, an edit is autosaved
+        :data:`AUTOSAVE_AFTER_EDIT` seconds after it lands (later edits in that time go
+        with it).
     """
 
-    def __init__(self, session, state: AppState | None = None, ask=None, autosave_seconds: float = 60):
+    def __init__(self, session, state: AppState | None = None, ask=None,
+                 autosave_seconds: float | None = None):
         super().__init__()
         self.state = state if state is not None else AppState()
         self.ask = ask or _message_box
@@ -51,10 +58,16 @@ class MainWindow(QMainWindow):
         self._docks()
         self._status_bar()
         actions.install(self)
+        if autosave_seconds is None:
+            autosave_seconds = self.state.autosave_seconds()
         self.autosave = QTimer(self)
         self.autosave.setInterval(int(autosave_seconds * 1000))
         self.autosave.timeout.connect(lambda: files.autosave(self))
         self.autosave.start()
+        self.autosave_soon = QTimer(self)  # the debounced autosave after an edit
+        self.autosave_soon.setSingleShot(True)
+        self.autosave_soon.setInterval(int(AUTOSAVE_AFTER_EDIT * 1000))
+        self.autosave_soon.timeout.connect(lambda: files.autosave(self))
         self._autosaved_edits = 0
         self.undo_stack.cleanChanged.connect(lambda clean: self._update_title())
         self.set_session(session)
@@ -135,6 +148,7 @@ class MainWindow(QMainWindow):
         session.states_changed.connect(self._schedule_progress)
         session.run_finished.connect(self._run_finished)
         session.params_changed.connect(lambda node: actions.sync_preset(self))
+        session.params_changed.connect(self._edit_landed)
         session.ready.connect(lambda: self.show_message(
             "Ready. Check the masks, fit the cameras (C), then Run all (F5). "
             "New here? Help > Getting started (F1)."))
@@ -173,6 +187,10 @@ class MainWindow(QMainWindow):
         if not push_params(self.undo_stack, self.session, "cameras", params,
                            f"camera of {adjustment.view}", merge_key):
             self.session.cameras_changed.emit()
+
+    def _edit_landed(self, node: str) -> None:
+        if self.autosave.isActive() and not self.autosave_soon.isActive():
+            self.autosave_soon.start()
 
     # --- linked views --------------------------------------------------------------------
     def choose_view(self, name: str, turn_3d: bool = True) -> None:
@@ -239,6 +257,7 @@ class MainWindow(QMainWindow):
             return
         files.close_session(self, self.session)
         self.autosave.stop()
+        self.autosave_soon.stop()
         self.state.release_autosave()
         super().closeEvent(event)
 

@@ -14,6 +14,8 @@ from hairstudio.gui.engine import RunRequest, next_run_id, plan_of
 
 #: What the window runs on its own when it opens (quick, and shows the masks and cameras).
 STARTUP_TARGETS = ("segment", "cameras")
+#: Times in a row a run is resumed after its worker process died.
+RESUMES_AFTER_LOSS = 2
 
 
 class RunScheduling:
@@ -21,8 +23,10 @@ class RunScheduling:
 
     Uses the session's ``pipeline``, ``runner``, ``keys()``, ``goal`` and signals; owns
     ``_active`` (the running request), ``_active_keys``, ``_plan``, ``_running``,
-    ``_progress``, ``_pending`` and ``_failures``.
+    ``_progress``, ``_pending``, ``_failures`` and ``_lost_runs``.
     """
+
+    _lost_runs = 0  # runs in a row whose worker died
 
     def run(self, targets=None) -> None:
         """Bring ``targets`` (a node, nodes, or None for all) up to date, in the background."""
@@ -143,12 +147,25 @@ class RunScheduling:
             return
         self.stopped_at = stopped_at
         seconds = time.monotonic() - self._run_started_at
+        request, running = self._active, self._running
         self._active, self._running, self._plan = None, None, []
         pending, self._pending = self._pending, None
-        self.log.emit(f"run {status} after {seconds:.1f} s", "info")
         self.states_changed.emit()
+        self._lost_runs = self._lost_runs + 1 if status == "lost" else 0
+        cancelled = self.cancel_requested_at >= self._run_started_at
+        if status == "lost" and self._lost_runs <= RESUMES_AFTER_LOSS and not cancelled:
+            # The worker died (killed, or a crash in a C extension); the results finished
+            # so far are here, a fresh worker goes on from them.
+            self.log.emit(f"the engine stopped during {running or 'the run'}; going on with a "
+                          "new one", "warning")
+            self._start(_merge_targets(pending, request.targets))
+            return
+        if status == "lost":
+            self.log.emit(f"the engine stopped {self._lost_runs} times in a row during "
+                          f"{running or 'the run'}; stopped trying (Run to try again)", "error")
+        self.log.emit(f"run {status} after {seconds:.1f} s", "info")
         self.run_finished.emit(status, seconds)
-        if pending is not None and status != "failed":
+        if pending is not None and status not in ("failed", "lost"):
             self._start(pending)
 
     def _on_log(self, text: str) -> None:

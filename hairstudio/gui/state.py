@@ -1,7 +1,8 @@
 """The window's own files: recent projects, settings, and the autosave after a crash. Qt-free.
 
 They live in ``$HAIRSTUDIO_STATE``, else ``$XDG_STATE_HOME/hairstudio``, else
-``~/.local/state/hairstudio``. The autosave is ``autosave.hairstudio``; ``autosave.lock``
+``~/.local/state/hairstudio``. ``settings.json`` holds the recent files and settings
+(``autosave_seconds``: the autosave's interval, default 60). The autosave is ``autosave.hairstudio``; ``autosave.lock``
 holds the process id of the window writing it. A clean exit removes both, so an autosave
 whose writer is gone is the work of a window that crashed, and the next start offers it.
 """
@@ -15,6 +16,8 @@ from pathlib import Path
 from hairstudio.io.atomic import atomic_write
 
 MAX_RECENT = 8
+#: Seconds between autosaves unless the ``autosave_seconds`` setting says otherwise.
+DEFAULT_AUTOSAVE_SECONDS = 60.0
 
 
 def state_dir() -> Path:
@@ -69,6 +72,13 @@ class AppState:
         self.folder.mkdir(parents=True, exist_ok=True)
         with atomic_write(self._settings_path, "w") as handle:
             handle.write(json.dumps(settings, indent=1) + "\n")
+
+    def autosave_seconds(self) -> float:
+        """Seconds between autosaves: the ``autosave_seconds`` setting (at least 1), else 60."""
+        value = self.settings().get("autosave_seconds", DEFAULT_AUTOSAVE_SECONDS)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 1:
+            return DEFAULT_AUTOSAVE_SECONDS
+        return float(min(value, 24 * 3600))
 
     def recent(self) -> list[str]:
         return [p for p in self.settings().get("recent", []) if Path(p).exists()]

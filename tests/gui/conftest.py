@@ -13,6 +13,9 @@ import pytest
 from guitools import close_window, open_window, wait_until
 
 os.environ["HAIRSTUDIO_STATE"] = tempfile.mkdtemp(prefix="hairstudio-test-state-")
+# The fuzzing sets parameters to the limits of their fields: a 10^9-strand count must fail
+# its stage (MemoryError), not take the shared machine's memory.
+os.environ.setdefault("HAIRSTUDIO_WORKER_MEMORY_GB", "6")
 
 
 @pytest.hookimpl(trylast=True)
