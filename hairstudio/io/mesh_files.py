@@ -422,6 +422,8 @@ def _obj_index(token: str, n_defined: int, line_no: int, path) -> int:
         raise InputError(path, f"line {line_no}: {token!r} is not an index") from error
     if index == 0:
         raise InputError(path, f"line {line_no}: index 0 (OBJ indices start at 1)")
+    if abs(index) > 2**62:
+        raise InputError(path, f"line {line_no}: index {token[:24]} is out of range")
     return index - 1 if index > 0 else n_defined + index
 
 

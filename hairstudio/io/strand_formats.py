@@ -488,10 +488,14 @@ def _parse_plain_obj_strands(text: str):
         return None
     n_vertices, n_pairs = vertex_block.count("\n"), pair_block.count("\n")
     with warnings.catch_warnings():
-        # fromstring warns and stops at the first token that is not a number.
+        # fromstring warns (or, in newer numpy, raises) and stops at the first token that
+        # is not a number ("1I5" passes the pattern); the line parser then says where.
         warnings.simplefilter("ignore", DeprecationWarning)
-        coordinates = np.fromstring(vertex_block.replace("v ", ""), dtype=np.float64, sep=" ")
-        indices = np.fromstring(pair_block.replace("l ", ""), dtype=np.int64, sep=" ")
+        try:
+            coordinates = np.fromstring(vertex_block.replace("v ", ""), dtype=np.float64, sep=" ")
+            indices = np.fromstring(pair_block.replace("l ", ""), dtype=np.int64, sep=" ")
+        except (ValueError, OverflowError):
+            return None
     if coordinates.size != 3 * n_vertices or indices.size != 2 * n_pairs or np.any(indices == 0):
         return None
     return coordinates.astype(np.float32).reshape(-1, 3), indices.reshape(-1, 2) - 1
@@ -527,6 +531,8 @@ def _obj_line_segments(tokens, lengths, vertices_before, path) -> np.ndarray:
         tokens = [token.split("/", 1)[0] for token in tokens]
     try:
         indices = np.array(tokens, dtype=np.int64) if tokens else np.zeros(0, np.int64)
+    except OverflowError as error:
+        raise InputError(path, "an 'l' record has an index out of range") from error
     except ValueError as error:
         raise InputError(path, "an 'l' record has an index that is not an integer") from error
     if np.any(indices == 0):

@@ -24,7 +24,8 @@ from hairstudio.core.errors import InputError, InputWarning
 EXAMPLES = int(os.environ.get("HAIRSTUDIO_FUZZ_EXAMPLES", "60"))
 #: Most seconds and traced bytes one input may take.
 SECONDS, PEAK_BYTES = 10.0, 256 * 2**20
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
+FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None,
+               derandomize=not os.environ.get("HAIRSTUDIO_FUZZ_RANDOM"),
                 suppress_health_check=list(HealthCheck))
 #: Inputs tried and how they ended, per loader (printed at the end of the module).
 TALLY: dict = {}
