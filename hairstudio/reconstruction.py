@@ -17,8 +17,9 @@ from typing import Callable
 
 
 from hairstudio import __version__
-from hairstudio.core.errors import InputError
+from hairstudio.core.errors import InputError, warn_input
 from hairstudio.core.pipeline import StageEvent
+from hairstudio.eval.consistency import mask_consistency
 from hairstudio.eval.masks import STRAND_WIDTH_PX, mask_iou, strand_mask_ious
 from hairstudio.render import render_mesh_mask
 from hairstudio.stages.shape.deform import mesh_mask_with_head
@@ -201,6 +202,7 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
         "guides": len(results["guides"].strands) if results.get("guides") is not None else 0,
         "refine_detail": getattr(results.get("refine"), "detail", None),
         "retrieval_top": [{"model": name, "distance": round(distance, 4)} for name, distance in model.ranking],
+        "mask_consistency": mask_consistency(results["deform"], masks, cameras, head.mesh),
         "cameras_file": capture.path,
     }
 
@@ -245,6 +247,8 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
                "segment_strokes": len(strokes.segment_strokes())}
     report = make_report(reconstruction, capture, head, preset, time.perf_counter() - started, options)
     report["orient"] = reconstruction.results["orient"].stats
+    if not report["mask_consistency"]["consistent"]:
+        warn_input(capture.path, report["mask_consistency"]["message"])
     if debug:
         write_debug(out_dir, reconstruction)
     write_outputs(out_dir, reconstruction, capture, head, report)

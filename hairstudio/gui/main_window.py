@@ -149,6 +149,7 @@ class MainWindow(QMainWindow):
         session.run_finished.connect(self._run_finished)
         session.params_changed.connect(lambda node: actions.sync_preset(self))
         session.params_changed.connect(self._edit_landed)
+        session.result_ready.connect(self._check_masks)
         session.ready.connect(lambda: self.show_message(
             "Ready. Check the masks, fit the cameras (C), then Run all (F5). "
             "New here? Help > Getting started (F1)."))
@@ -187,6 +188,18 @@ class MainWindow(QMainWindow):
         if not push_params(self.undo_stack, self.session, "cameras", params,
                            f"camera of {adjustment.view}", merge_key):
             self.session.cameras_changed.emit()
+
+    def _check_masks(self, node: str) -> None:
+        """Say so when the masks cannot come from one shape (paper Fig. 9), once per G_DEF."""
+        if node != "deform" or self.session.result("deform") is None:
+            return
+        key = self.session.keys()["deform"]
+        if key == getattr(self, "_masks_checked", None):
+            return
+        self._masks_checked = key
+        consistency = self.session.mask_consistency()
+        if consistency is not None and not consistency["consistent"]:
+            self.append_log(consistency["message"], "warning")
 
     def _edit_landed(self, node: str) -> None:
         if self.autosave.isActive() and not self.autosave_soon.isActive():

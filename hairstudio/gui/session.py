@@ -87,6 +87,7 @@ class Session(RunScheduling, ProjectFiles):
         self.hair_colour = _hair_colour(capture)
         self._keys: dict | None = None
         self._failures: dict[str, str] = {}
+        self._consistency: tuple = (None, None)  # (deform key, mask_consistency of it)
         self._active: RunRequest | None = None
         self._active_keys: dict = {}
         self._plan: list[str] = []
@@ -177,6 +178,19 @@ class Session(RunScheduling, ProjectFiles):
         if result is not None:
             return result
         return {v.name: v.hair_mask for v in self.capture.views if v.hair_mask is not None}
+
+    def mask_consistency(self) -> dict | None:
+        """Whether one shape explains every mask (paper Fig. 9): see
+        :func:`~hairstudio.eval.consistency.mask_consistency`; None until ``deform`` is done."""
+        from hairstudio.eval.consistency import mask_consistency
+
+        deformed, masks, cameras = self.result("deform"), self.result("segment"), self.result("cameras")
+        if deformed is None or masks is None or cameras is None:
+            return None
+        key = self.keys()["deform"]
+        if self._consistency[0] != key:
+            self._consistency = (key, mask_consistency(deformed, masks, cameras, self.head.mesh))
+        return self._consistency[1]
 
     @property
     def supports_direction_strokes(self) -> bool:

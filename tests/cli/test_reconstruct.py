@@ -36,6 +36,10 @@ def test_report_has_the_contract_fields(preview_run, preview_strands):
         assert view["iou_deformed"] >= view["iou_smoothed"] - 0.002 and view["iou_deformed"] >= 0.93
     strands = read_data(preview_run / "hair.data")
     assert report["points"] == strands.n_points
+    consistency = report["mask_consistency"]  # paper Fig. 9: the sample's masks agree
+    assert consistency["consistent"] and "message" not in consistency
+    for name, view in report["views"].items():
+        assert consistency["iou_deformed"][name] == pytest.approx(view["iou_deformed"], abs=2e-3)
 
 
 def test_strands_match_every_mask(preview_run):
@@ -176,3 +180,23 @@ def test_a_missing_user_head_is_a_clear_error(tmp_path, capsys):
     status, err = run_bad(["reconstruct", str(sample_dir() / "cameras.json"), "-o", str(tmp_path / "o"),
                            "--head", str(tmp_path / "nohead.obj")], capsys)
     assert status == 2 and "nohead.obj" in err
+
+
+def test_same_seed_same_bytes_across_processes_and_thread_counts(small_sample, tmp_path):
+    """Two processes, one with 1 thread (OpenMP, numba), one with 2: the same bytes."""
+    import hashlib
+    import os
+    import subprocess
+    import sys
+
+    outputs = {}
+    for threads in ("1", "2"):
+        out = tmp_path / f"threads-{threads}"
+        env = dict(os.environ, OMP_NUM_THREADS=threads, NUMBA_NUM_THREADS=threads)
+        subprocess.run([sys.executable, "-m", "hairstudio.cli", "reconstruct",
+                        str(small_sample / "cameras.json"), "-o", str(out), "--preset", "preview",
+                        "--strands", "400", "--seed", "7", "--quiet"], env=env, check=True, timeout=900)
+        outputs[threads] = {name: hashlib.md5((out / name).read_bytes()).hexdigest()
+                            for name in ("hair.data", "shape.ply", "texture.png")}
+        outputs[threads]["orient"] = json.loads((out / "report.json").read_text())["orient"]
+    assert outputs["1"] == outputs["2"]
