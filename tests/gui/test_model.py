@@ -103,6 +103,55 @@ def test_autosave_of_a_crashed_window_is_offered(tmp_path):
     assert not state.autosave_path.exists()
 
 
+def test_the_autosave_interval_is_a_setting(tmp_path):
+    state = AppState(tmp_path)
+    assert state.autosave_seconds() == 60
+    state.update(autosave_seconds=15)
+    assert state.autosave_seconds() == 15
+    for bad in ("often", 0, -3, None, True, float("nan")):
+        state.update(autosave_seconds=bad)
+        assert state.autosave_seconds() == 60, bad
+
+
+def test_the_worker_memory_cap(monkeypatch):
+    from hairstudio.gui.engine import worker_memory_limit
+
+    monkeypatch.setenv("HAIRSTUDIO_WORKER_MEMORY_GB", "2.5")
+    assert worker_memory_limit() == int(2.5 * 2**30)
+    monkeypatch.delenv("HAIRSTUDIO_WORKER_MEMORY_GB")
+    assert worker_memory_limit() > 2**30  # a share of the machine's memory
+
+
+def test_a_run_whose_worker_died_goes_on_then_gives_up(small_sample):
+    from hairstudio.gui.engine import InlineRunner
+    from hairstudio.gui.scheduler import RESUMES_AFTER_LOSS
+
+    class LosingRunner(InlineRunner):
+        """Every run ends as if its worker process had been killed."""
+
+        def __init__(self):
+            super().__init__()
+            self.submitted = []
+
+        def submit(self, session, request):
+            self._owner = session
+            self.submitted.append(request.targets)
+            session.on_message(("done", request.run_id, "lost", [], 0.0))
+
+    runner = LosingRunner()
+    session = Session.open(small_sample / "cameras.json", preset="preview", runner=runner,
+                           auto_start=False)
+    assert session.is_ready
+    logs, finished = [], []
+    session.log.connect(lambda text, level: logs.append((text, level)))
+    session.run_finished.connect(lambda status, seconds: finished.append(status))
+    session.run("cameras")
+    assert runner.submitted == [("cameras",)] * (1 + RESUMES_AFTER_LOSS)
+    assert finished == ["lost"] and not session.busy
+    assert any("going on with a new one" in text for text, _ in logs)
+    assert any("stopped trying" in text for text, level in logs if level == "error")
+
+
 def test_recent_files(tmp_path):
     state = AppState(tmp_path / "state")
     files = [tmp_path / f"p{i}.hairstudio" for i in range(3)]
