@@ -71,12 +71,24 @@ def test_formats_agree(preview_run):
 
 
 def test_same_seed_same_output_other_seed_other_output(small_sample, tmp_path):
+    """Same seed, same bytes: here (2 threads) and in another process with 1 thread (OpenMP
+    and numba), whose parallel loops must not make the result depend on scheduling."""
+    import os
+    import subprocess
+    import sys
+
     args = ["reconstruct", str(small_sample / "cameras.json"), "--preset", "preview",
             "--strands", "400", "--shape", "visual-hull", "--quiet"]
     outputs = {}
-    for run, seed in (("first", "3"), ("again", "3"), ("other", "4")):
+    for run, seed in (("first", "3"), ("other", "4")):
         assert main(args + ["-o", str(tmp_path / run), "--seed", seed]) == 0
         outputs[run] = (tmp_path / run / "hair.data").read_bytes()
+    env = dict(os.environ, OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
+    subprocess.run([sys.executable, "-m", "hairstudio.cli", *args, "-o", str(tmp_path / "again"),
+                    "--seed", "3"], env=env, check=True, timeout=900)
+    outputs["again"] = (tmp_path / "again" / "hair.data").read_bytes()
+    for name in ("shape.ply", "texture.png"):
+        assert (tmp_path / "first" / name).read_bytes() == (tmp_path / "again" / name).read_bytes(), name
     assert outputs["first"] == outputs["again"]
     assert outputs["first"] != outputs["other"]
     first = json.loads((tmp_path / "first" / "report.json").read_text())
@@ -181,22 +193,3 @@ def test_a_missing_user_head_is_a_clear_error(tmp_path, capsys):
                            "--head", str(tmp_path / "nohead.obj")], capsys)
     assert status == 2 and "nohead.obj" in err
 
-
-def test_same_seed_same_bytes_across_processes_and_thread_counts(small_sample, tmp_path):
-    """Two processes, one with 1 thread (OpenMP, numba), one with 2: the same bytes."""
-    import hashlib
-    import os
-    import subprocess
-    import sys
-
-    outputs = {}
-    for threads in ("1", "2"):
-        out = tmp_path / f"threads-{threads}"
-        env = dict(os.environ, OMP_NUM_THREADS=threads, NUMBA_NUM_THREADS=threads)
-        subprocess.run([sys.executable, "-m", "hairstudio.cli", "reconstruct",
-                        str(small_sample / "cameras.json"), "-o", str(out), "--preset", "preview",
-                        "--strands", "400", "--seed", "7", "--quiet"], env=env, check=True, timeout=900)
-        outputs[threads] = {name: hashlib.md5((out / name).read_bytes()).hexdigest()
-                            for name in ("hair.data", "shape.ply", "texture.png")}
-        outputs[threads]["orient"] = json.loads((out / "report.json").read_text())["orient"]
-    assert outputs["1"] == outputs["2"]
