@@ -234,19 +234,22 @@ def test_projects(folder, project_bytes, data):
 
 
 # --- strand files ----------------------------------------------------------------------
+def valid_files(folder: Path, write, value, suffixes) -> dict:
+    """The bytes of ``value`` written by ``write`` in each format, by suffix."""
+    for suffix in suffixes:
+        write(folder / f"valid{suffix}", value)
+    return {suffix: (folder / f"valid{suffix}").read_bytes() for suffix in suffixes}
+
+
 @pytest.fixture(scope="module")
 def strand_files(tmp_path_factory):
     from hairstudio.core.strands import Strands
     from hairstudio.io.strand_formats import write_strands
 
-    folder = tmp_path_factory.mktemp("strands")
     rng = np.random.default_rng(0)
     strands = Strands.from_list([rng.normal(0, 0.05, (n, 3)).astype(np.float32) for n in (2, 5, 3)])
-    files = {}
-    for suffix in (".data", ".hair", ".ply", ".obj"):
-        write_strands(folder / f"valid{suffix}", strands)
-        files[suffix] = (folder / f"valid{suffix}").read_bytes()
-    return files
+    return valid_files(tmp_path_factory.mktemp("strands"), write_strands, strands,
+                       (".data", ".hair", ".ply", ".obj"))
 
 
 @FUZZ
@@ -273,14 +276,9 @@ def mesh_files(tmp_path_factory):
     from hairstudio.core.mesh import TriangleMesh
     from hairstudio.io.mesh_files import write_mesh
 
-    folder = tmp_path_factory.mktemp("meshes")
     mesh = TriangleMesh(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float),
                         np.array([[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]))
-    files = {}
-    for suffix in (".obj", ".ply"):
-        write_mesh(folder / f"valid{suffix}", mesh)
-        files[suffix] = (folder / f"valid{suffix}").read_bytes()
-    return files
+    return valid_files(tmp_path_factory.mktemp("meshes"), write_mesh, mesh, (".obj", ".ply"))
 
 
 @FUZZ
