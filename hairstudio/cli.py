@@ -166,6 +166,28 @@ def _cmd_database_show(args) -> int:
     return 0
 
 
+def _cmd_experiment(args) -> int:
+    from hairstudio.experiments import run_experiment
+
+    log = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    table = run_experiment(args.name, args.output, args.preset, args.cases, args.seeds,
+                           args.case_size, args.case_strands, log)
+    print(table)
+    out = Path(args.output)
+    print(f"wrote {out / (args.name + '.png')}, {out / (args.name + '_plot.png')} and "
+          f"{out / (args.name + '.json')}")
+    return 0
+
+
+def _cmd_render(args) -> int:
+    from hairstudio.pictures import render_result
+
+    written = render_result(args.result_dir, args.output, args.turntable, args.frames, args.size)
+    what = f"a turntable of {args.frames} frames" if args.turntable else "front, left, back, right"
+    print(f"wrote {written} ({what})")
+    return 0
+
+
 def _cmd_evaluate(args) -> int:
     from hairstudio.eval.evaluate import EVALUATION_NAME, evaluate, format_report
 
@@ -259,6 +281,37 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--cameras", default=None, metavar="CAMERAS_JSON",
                           help="the capture's cameras.json (default: the one report.json names)")
     evaluate.set_defaults(func=_cmd_evaluate)
+
+    from hairstudio.experiments.cases import CASE_NAMES
+
+    experiment = commands.add_parser(
+        "experiment", help="the paper's experiments: figures and numbers",
+        description="Runs the reconstructions of one experiment, measures them against the "
+                    "truth, and writes DIR/NAME.png (results beside the truth in the input and "
+                    "held-out views), DIR/NAME_plot.png and DIR/NAME.json; prints the table.")
+    experiment.add_argument("name", choices=("camera-noise", "views", "meld", "texture", "strands"))
+    experiment.add_argument("-o", "--output", required=True, metavar="DIR")
+    experiment.add_argument("--preset", choices=("preview", "full"), default="full")
+    experiment.add_argument("--cases", nargs="+", choices=CASE_NAMES, default=None,
+                            help="cases to run on (default: the sample; strands: all six)")
+    experiment.add_argument("--seeds", type=int, default=3, help="camera-noise: draws per level")
+    experiment.add_argument("--case-size", type=int, default=800, help=argparse.SUPPRESS)
+    experiment.add_argument("--case-strands", type=int, default=6000, help=argparse.SUPPRESS)
+    experiment.add_argument("--quiet", action="store_true", help="no line per run")
+    experiment.set_defaults(func=_cmd_experiment)
+
+    render = commands.add_parser(
+        "render", help="pictures of a result: four views, or a turntable (.gif, .mp4)",
+        description="The result's strands in their own colours (hair.ply's) over the reference "
+                    "head: a PNG of the front, left, back and right views, or with --turntable "
+                    "frames all around the head as an animated GIF or an MP4.")
+    render.add_argument("result_dir", metavar="RESULT_DIR", help="a folder written by reconstruct")
+    render.add_argument("-o", "--output", required=True, metavar="FILE",
+                        help="a .png, or with --turntable a .gif or .mp4")
+    render.add_argument("--turntable", action="store_true", help="views all around the head")
+    render.add_argument("--frames", type=int, default=36, help="frames of a turntable (36)")
+    render.add_argument("--size", type=int, default=480, help="pixels of each view (480)")
+    render.set_defaults(func=_cmd_render)
     return parser
 
 
