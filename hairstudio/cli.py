@@ -69,6 +69,12 @@ def display_available() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+def _cmd_new(args) -> int:
+    from hairstudio.photos.cli import run_new
+
+    return run_new(args)
+
+
 def _cmd_demo(args) -> int:
     if args.headless is None and not display_available():
         print("hairstudio: no display for the window; running the headless demo into out/demo "
@@ -235,6 +241,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_reconstruct_options(reconstruct)
     reconstruct.set_defaults(func=_cmd_reconstruct)
 
+    from hairstudio.photos.cli import add_new_command
+
+    add_new_command(commands, _cmd_new)
+
     demo = commands.add_parser("demo", help="the window on the bundled sample (or --headless)")
     demo.add_argument("--headless", metavar="OUTDIR", default=None,
                       help="no window: write the results to OUTDIR")
@@ -261,7 +271,8 @@ def build_parser() -> argparse.ArgumentParser:
     make_sample.set_defaults(func=_cmd_make_sample)
 
     bench = commands.add_parser("bench", help="time every stage on the bundled sample")
-    bench.add_argument("--presets", nargs="+", default=["full", "preview"], choices=("full", "preview"))
+    bench.add_argument("--presets", nargs="*", default=["full", "preview"], choices=("full", "preview"),
+                       help="presets to run after timing `new` (none: `new` only)")
     bench.add_argument("-o", "--output", default="bench-out", help="folder for the runs' outputs")
     bench.add_argument("--texture-sizes", nargs="*", type=int, default=[], metavar="S",
                        help="also time the texture synthesis alone at these texture sizes "
