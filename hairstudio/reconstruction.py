@@ -18,8 +18,9 @@ from typing import Callable
 import numpy as np
 
 from hairstudio import __version__
-from hairstudio.core.errors import InputError
+from hairstudio.core.errors import InputError, warn_input
 from hairstudio.core.pipeline import StageEvent
+from hairstudio.eval.consistency import mask_consistency
 from hairstudio.eval.masks import STRAND_WIDTH_PX, mask_iou, visible_hair_mask
 from hairstudio.render import render_mesh_mask
 from hairstudio.render.compare import compare_sheet
@@ -108,7 +109,8 @@ def load_strokes(cameras_json, capture, strokes_path=None) -> Strokes:
     path = Path(strokes_path) if strokes_path else Path(cameras_json).parent / STROKES_NAME
     if strokes_path is None and not path.is_file():
         return Strokes()
-    return read_strokes(path, [view.name for view in capture.views])
+    return read_strokes(path, [view.name for view in capture.views],
+                        {view.name: (view.camera.width, view.camera.height) for view in capture.views})
 
 
 def write_debug(out_dir, reconstruction: Reconstruction) -> list:
@@ -290,6 +292,7 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
         "hair_color": (None if reconstruction.colors is None or not len(reconstruction.colors)
                        else [int(c) for c in np.median(reconstruction.colors, axis=0)]),
         "retrieval_top": [{"model": name, "distance": round(distance, 4)} for name, distance in model.ranking],
+        "mask_consistency": mask_consistency(results["deform"], masks, cameras, head.mesh),
         "cameras_file": capture.path,
     }
 
@@ -336,6 +339,8 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
                "segment_strokes": len(strokes.segment_strokes())}
     report = make_report(reconstruction, capture, head, preset, time.perf_counter() - started, options)
     report["orient"] = reconstruction.results["orient"].stats
+    if not report["mask_consistency"]["consistent"]:
+        warn_input(capture.path, report["mask_consistency"]["message"])
     if debug:
         write_debug(out_dir, reconstruction)
     write_outputs(out_dir, reconstruction, capture, head, report, obj=obj, usd_ascii=usd_ascii)

@@ -422,6 +422,8 @@ def _obj_index(token: str, n_defined: int, line_no: int, path) -> int:
         raise InputError(path, f"line {line_no}: {token!r} is not an index") from error
     if index == 0:
         raise InputError(path, f"line {line_no}: index 0 (OBJ indices start at 1)")
+    if abs(index) > 2**62:
+        raise InputError(path, f"line {line_no}: index {token[:24]} is out of range")
     return index - 1 if index > 0 else n_defined + index
 
 
@@ -525,8 +527,9 @@ def read_mesh(path) -> TriangleMesh:
     """
     path = Path(path)
     suffix = path.suffix.lower()
-    if suffix == ".obj":
-        return _read_obj_mesh(path)
-    if suffix == ".ply":
-        return _read_ply_mesh(path)
-    raise InputError(path, f"unknown mesh format {path.suffix!r} (use .obj or .ply)")
+    if suffix not in (".obj", ".ply"):
+        raise InputError(path, f"unknown mesh format {path.suffix!r} (use .obj or .ply)")
+    mesh = _read_obj_mesh(path) if suffix == ".obj" else _read_ply_mesh(path)
+    if not np.isfinite(mesh.vertices).all():
+        raise InputError(path, "some vertices are not finite numbers (NaN or infinity)")
+    return mesh

@@ -38,6 +38,10 @@ def test_report_has_the_contract_fields(preview_run, preview_strands):
         assert view["iou_deformed"] >= view["iou_smoothed"] - 0.002 and view["iou_deformed"] >= 0.93
     strands = read_data(preview_run / "hair.data")
     assert report["points"] == strands.n_points
+    consistency = report["mask_consistency"]  # paper Fig. 9: the sample's masks agree
+    assert consistency["consistent"] and "message" not in consistency
+    for name, view in report["views"].items():
+        assert consistency["iou_deformed"][name] == pytest.approx(view["iou_deformed"], abs=2e-3)
 
 
 def test_strands_match_every_mask(preview_run):
@@ -118,12 +122,24 @@ def test_render_pictures_of_a_result(preview_run, tmp_path, capsys):
 
 
 def test_same_seed_same_output_other_seed_other_output(small_sample, tmp_path):
+    """Same seed, same bytes: here (2 threads) and in another process with 1 thread (OpenMP
+    and numba), whose parallel loops must not make the result depend on scheduling."""
+    import os
+    import subprocess
+    import sys
+
     args = ["reconstruct", str(small_sample / "cameras.json"), "--preset", "preview",
             "--strands", "400", "--shape", "visual-hull", "--quiet"]
     outputs = {}
-    for run, seed in (("first", "3"), ("again", "3"), ("other", "4")):
+    for run, seed in (("first", "3"), ("other", "4")):
         assert main(args + ["-o", str(tmp_path / run), "--seed", seed]) == 0
         outputs[run] = (tmp_path / run / "hair.data").read_bytes()
+    env = dict(os.environ, OMP_NUM_THREADS="1", NUMBA_NUM_THREADS="1")
+    subprocess.run([sys.executable, "-m", "hairstudio.cli", *args, "-o", str(tmp_path / "again"),
+                    "--seed", "3"], env=env, check=True, timeout=900)
+    outputs["again"] = (tmp_path / "again" / "hair.data").read_bytes()
+    for name in ("shape.ply", "texture.png"):
+        assert (tmp_path / "first" / name).read_bytes() == (tmp_path / "again" / name).read_bytes(), name
     assert outputs["first"] == outputs["again"]
     assert outputs["first"] != outputs["other"]
     first = json.loads((tmp_path / "first" / "report.json").read_text())
@@ -227,3 +243,4 @@ def test_a_missing_user_head_is_a_clear_error(tmp_path, capsys):
     status, err = run_bad(["reconstruct", str(sample_dir() / "cameras.json"), "-o", str(tmp_path / "o"),
                            "--head", str(tmp_path / "nohead.obj")], capsys)
     assert status == 2 and "nohead.obj" in err
+
