@@ -1,11 +1,11 @@
 #!/bin/sh
 # Install the Debian/Ubuntu libraries hairstudio needs (GL for vtk and pymeshlab, X and xcb
-# for Qt, Xvfb for the GUI tests) when any is missing. Needs root (or sudo) only then.
+# for Qt, Xvfb for the GUI tests, libXi for Blender's bpy) when any is missing. Needs root (or sudo) only then.
 set -e
 PACKAGES="libegl1 libgl1 libgl1-mesa-dri libopengl0 libglib2.0-0 libdbus-1-3 libfontconfig1
 libxkbcommon0 libxkbcommon-x11-0 libx11-xcb1 libxcb-cursor0 libxcb-icccm4 libxcb-keysyms1
 libxcb-image0 libxcb-render-util0 libxcb-randr0 libxcb-shape0 libxcb-xkb1 libxcb-xfixes0
-libxcb-sync1 libxcb-shm0 libxcb-util1 libxcb-render0 libgomp1 xvfb xauth"
+libxcb-sync1 libxcb-shm0 libxcb-util1 libxcb-render0 libgomp1 xvfb xauth libxi6"
 if ! command -v dpkg-query >/dev/null 2>&1; then
     echo "system-deps: not a Debian/Ubuntu system; install the GL, X/xcb and Xvfb libraries listed in $0 yourself" >&2
     exit 0
