@@ -31,6 +31,10 @@ def _add_reconstruct_options(parser: argparse.ArgumentParser) -> None:
                              "foundation's field and growth")
     parser.add_argument("--head", default=None, help="your own head mesh (OBJ or PLY), world frame")
     parser.add_argument("--scalp", default=None, help="the scalp part of --head (OBJ or PLY)")
+    parser.add_argument("--body", default=None,
+                        help="your own body mesh (neck, shoulders, chest, back; closed OBJ or PLY), "
+                             "world frame; default: the reference bust with the reference head, "
+                             "none with --head")
     parser.add_argument("--strokes", default=None, metavar="STROKES_JSON",
                         help="user strokes (default: a strokes.json beside the cameras file)")
     parser.add_argument("--debug", action="store_true",
@@ -51,7 +55,7 @@ def _run_reconstruct(cameras_json, out_dir, args) -> int:
         report = reconstruct(cameras_json, out_dir, preset=args.preset, strands=args.strands,
                              seed=args.seed, shape=args.shape, texture=args.texture,
                              refine=not args.no_refine, head_path=args.head,
-                             scalp_path=args.scalp, on_event=bar, strokes_path=args.strokes,
+                             scalp_path=args.scalp, body_path=args.body, on_event=bar, strokes_path=args.strokes,
                              debug=args.debug, strands_method=args.strands_method,
                              obj=args.obj, usd_ascii=args.usd_ascii)
     finally:
@@ -110,8 +114,10 @@ def _cmd_export_head(args) -> int:
     head = HeadModel.reference()
     write_mesh(out / "head.obj", head.mesh)
     write_mesh(out / "scalp.obj", head.scalp)
-    print(f"wrote {out / 'head.obj'} ({head.mesh.n_faces} faces) and "
-          f"{out / 'scalp.obj'} ({head.scalp.n_faces} faces)")
+    write_mesh(out / "body.obj", head.body)
+    print(f"wrote {out / 'head.obj'} ({head.mesh.n_faces} faces), "
+          f"{out / 'scalp.obj'} ({head.scalp.n_faces} faces) and "
+          f"{out / 'body.obj'} ({head.body.n_faces} faces)")
     return 0
 
 
@@ -316,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="parameter sizes (default: the project's, else preview)")
     gui.set_defaults(func=_cmd_gui)
 
-    export_head = commands.add_parser("export-head", help="write head.obj and scalp.obj")
+    export_head = commands.add_parser("export-head", help="write head.obj, scalp.obj and body.obj")
     export_head.add_argument("directory")
     export_head.set_defaults(func=_cmd_export_head)
 

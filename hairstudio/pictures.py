@@ -17,7 +17,7 @@ from hairstudio.core.errors import InputError
 from hairstudio.head import HeadModel
 from hairstudio.io.images import write_png
 from hairstudio.io.strand_formats import read_data, read_ply_colors
-from hairstudio.render.turntable import FRAME_SIZE, four_views, render_frames, turntable_cameras
+from hairstudio.render.turntable import FRAME_SIZE, render_frames, turntable_cameras
 
 #: Picture formats by suffix.
 STILL_SUFFIXES = (".png",)
@@ -102,10 +102,12 @@ def render_result(result_dir, out, turntable: bool = False, frames: int = 36,
     head = HeadModel.reference()
     try:
         if not turntable:
-            write_png(out, four_views(strands, head.mesh, colors, size))
+            # Framed on the hair and the head; the body is drawn where it falls.
+            cameras = turntable_cameras(strands, head.mesh, frames=4, size=size)
+            write_png(out, np.hstack(render_frames(strands, cameras, head.occluder, colors)))
         else:
             cameras = turntable_cameras(strands, head.mesh, frames, size)
-            write_movie(out, render_frames(strands, cameras, head.mesh, colors, progress))
+            write_movie(out, render_frames(strands, cameras, head.occluder, colors, progress))
     except OSError as error:
         raise InputError(out, f"cannot write the picture ({error.strerror or error})") from error
     return out

@@ -83,7 +83,7 @@ class Reconstruction:
         (computed once; the report's IoU and ``compare.png`` share it)."""
         if view not in self._visible_masks:
             camera = self.results["cameras"][view]
-            self._visible_masks[view] = visible_hair_mask(self.strands, camera, head.mesh,
+            self._visible_masks[view] = visible_hair_mask(self.strands, camera, head.occluder,
                                                           frame=self.strand_frame(view))
         return self._visible_masks[view]
 
@@ -94,10 +94,20 @@ class Reconstruction:
         return None if colored is None else colored.colors
 
 
-def load_inputs(cameras_json, head_path=None, scalp_path=None):
-    """Read the capture and the head; raises InputError on bad input."""
+def load_inputs(cameras_json, head_path=None, scalp_path=None, body_path=None):
+    """Read the capture and the head; raises InputError on bad input.
+
+    The reference head comes with the reference bust; ``body_path`` replaces it (or gives
+    ``head_path`` one: a user's head has no body unless one is given).
+    """
+    from hairstudio.head.model import load_body
+
+    body = load_body(body_path) if body_path else None
     capture = read_cameras(cameras_json)
-    head = HeadModel.load(head_path, scalp_path) if head_path else HeadModel.reference()
+    if head_path:
+        head = HeadModel.load(head_path, scalp_path).with_body(body)
+    else:
+        head = HeadModel.reference() if body is None else HeadModel.reference().with_body(body)
     return capture, head
 
 
@@ -202,7 +212,7 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
         write_png(staging / "texture.png", results["synthesize"].color)
         rows = []
         for view in capture.views:
-            preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.mesh,
+            preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.occluder,
                                             width_px=STRAND_WIDTH_PX, vertex_colors=colors,
                                             frame=reconstruction.strand_frame(view.name))
             write_png(staging / f"preview_{view.name}.png", preview)
@@ -211,7 +221,7 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
                          report.get("views", {}).get(view.name, {}).get("iou")))
         for name, camera in preview_cameras(cameras, head).items():
             if name not in cameras:  # the sides no photo shows, drawn all the same
-                preview = render_strands_shaded(strands, camera, head_mesh=head.mesh,
+                preview = render_strands_shaded(strands, camera, head_mesh=head.occluder,
                                                 width_px=STRAND_WIDTH_PX, vertex_colors=colors)
                 write_png(staging / f"preview_{name}.png", preview)
         reconstruction.forget_frames()
@@ -265,14 +275,14 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
     model = results["retrieve"]
     views = {}
     for name, mask in masks.items():
-        # G_MC and G_DEF wrap the head: their silhouettes with the head's are compared
-        # with the hair mask's with the head's (what the deformation fits).
-        with_head = mask | render_mesh_mask(head.mesh, cameras[name])
+        # G_MC and G_DEF wrap the head: their silhouettes with the head's (and body's) are
+        # compared with the hair mask's with the head's (what the deformation fits).
+        with_head = mask | render_mesh_mask(head.occluder, cameras[name])
         views[name] = {
             "iou": round(ious[name], 4),
             "iou_retrieved": round(model.silhouette_iou.get(name, float("nan")), 4),
-            "iou_smoothed": round(mask_iou(mesh_mask_with_head(results["smooth"], cameras[name], head.mesh), with_head), 4),
-            "iou_deformed": round(mask_iou(mesh_mask_with_head(results["deform"], cameras[name], head.mesh), with_head), 4),
+            "iou_smoothed": round(mask_iou(mesh_mask_with_head(results["smooth"], cameras[name], head.occluder), with_head), 4),
+            "iou_deformed": round(mask_iou(mesh_mask_with_head(results["deform"], cameras[name], head.occluder), with_head), 4),
         }
     return {
         "format": "hairstudio-report",
@@ -292,14 +302,14 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
         "hair_color": (None if reconstruction.colors is None or not len(reconstruction.colors)
                        else [int(c) for c in np.median(reconstruction.colors, axis=0)]),
         "retrieval_top": [{"model": name, "distance": round(distance, 4)} for name, distance in model.ranking],
-        "mask_consistency": mask_consistency(results["deform"], masks, cameras, head.mesh),
+        "mask_consistency": mask_consistency(results["deform"], masks, cameras, head.occluder),
         "cameras_file": capture.path,
     }
 
 
 def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None = None,
                 seed: int = 0, shape: str = "database", texture: str = "synthesis",
-                refine: bool = True, head_path=None, scalp_path=None,
+                refine: bool = True, head_path=None, scalp_path=None, body_path=None,
                 on_event: Callable[[StageEvent], None] | None = None, strokes_path=None,
                 debug: bool = False, strands_method: str = "paper", obj: bool = False,
                 usd_ascii: bool = False) -> dict:
@@ -314,10 +324,11 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
     strokes; ``debug`` also writes ``OUTDIR/debug/`` (the direction texture in five views).
     ``strands_method`` is ``paper`` (field, guides, skinned fill, helix detail, mask
     constraint) or ``simple`` (the foundation's field and growth). ``obj`` also writes
-    ``hair.obj``; ``usd_ascii`` writes ``hair.usda`` instead of ``hair.usdc``.
+    ``hair.obj``; ``usd_ascii`` writes ``hair.usda`` instead of ``hair.usdc``. ``head_path``,
+    ``scalp_path`` and ``body_path`` are a user's own meshes (see :func:`load_inputs`).
     """
     started = time.perf_counter()
-    capture, head = load_inputs(cameras_json, head_path, scalp_path)
+    capture, head = load_inputs(cameras_json, head_path, scalp_path, body_path)
     strokes = load_strokes(cameras_json, capture, strokes_path)
     overrides = strands_method_overrides(strands_method)
     overrides["grow"]["seed"] = overrides["guides"]["seed"] = int(seed)

@@ -50,7 +50,8 @@ def make_sample(directory: Path, strand_count: int = SAMPLE_STRANDS, size: int =
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    head = HeadModel.reference()
+    # The head alone, as the bundled sample was made (its photos show no body).
+    head = HeadModel.reference(body=False)
     style = HairStyle(**SAMPLE_STYLE) if style is None else style
     strands = grow_style(head, style, strand_count, seed=seed)
     scale = SAMPLE_SCALE * size / SAMPLE_SIZE

@@ -116,4 +116,6 @@ def write_hair_usd(path, results: dict, final: Strands, head, colors: np.ndarray
     """
     strands, guides = hair_curves(results, final, head.centre, colors)
     meshes = {"head": head.mesh, "scalp": scalp_with_uv(head.scalp, head.centre)}
+    if head.body is not None:
+        meshes["body"] = head.body
     write_usd(path, strands, guides, meshes)

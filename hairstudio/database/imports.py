@@ -116,7 +116,7 @@ def import_data_models(directory, cache_dir=None, progress: bool = True) -> list
     if repeated:
         raise InputError(directory, f"several .data files share the name {repeated[0]!r} (ids must be "
                                     "unique): rename one")
-    head = HeadModel.reference()
+    head = HeadModel.reference(body=False)  # as the procedural models (store.py)
     loaded = []
     for path in paths:
         strands = read_data(path)

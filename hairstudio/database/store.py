@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hairstudio.core.cache_dir import ENV_CACHE, default_cache_dir
 from hairstudio.core.errors import InputError
 from hairstudio.database import archive
 from hairstudio.database.model import DatabaseModel, model_from_strands
@@ -32,7 +33,6 @@ from hairstudio.database.occupancy import OCCUPANCY_SPACING
 from hairstudio.database.procedural import GENERATOR_VERSION, grow_style
 from hairstudio.database.styles import DEFAULT_COUNT, StyleEntry, database_styles
 
-ENV_CACHE = "HAIRSTUDIO_CACHE"
 ENV_COUNT = "HAIRSTUDIO_DATABASE_COUNT"
 #: Strands grown per procedural model for its volume (about 1000 of them are stored).
 VOLUME_STRANDS = 2000
@@ -43,14 +43,6 @@ class UnknownModelError(InputError, KeyError):
 
     def __str__(self) -> str:
         return InputError.__str__(self)
-
-
-def default_cache_dir() -> Path:
-    """The folder the database is cached in (see the module's notes); not created here."""
-    if os.environ.get(ENV_CACHE):
-        return Path(os.environ[ENV_CACHE]).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "hairstudio"
 
 
 def default_count() -> int:
@@ -105,7 +97,8 @@ def build_procedural(count: int, progress: bool = True) -> list[DatabaseModel]:
                file=sys.stderr, disable=not progress, dynamic_ncols=True)
     try:
         bar.set_postfix_str("reference head")
-        head = HeadModel.reference()
+        # The head alone: the procedural models were designed (and are cached) without a body.
+        head = HeadModel.reference(body=False)
         head.signed_distance_volume()
         models = []
         for entry in entries:

@@ -81,7 +81,7 @@ def evaluate(result_dir, truth_path, cameras_json=None) -> dict:
     seconds = {"read": time.perf_counter() - started}
 
     clock = time.perf_counter()
-    views = compare_views(result, truth, view_cameras(capture), head.mesh)
+    views = compare_views(result, truth, view_cameras(capture), head.occluder)
     seconds["views"] = time.perf_counter() - clock
 
     clock = time.perf_counter()

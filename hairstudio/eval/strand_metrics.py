@@ -250,7 +250,7 @@ def strand_scores(result: Strands, truth: Strands, thresholds=THRESHOLDS,
 
 
 def inside_head_fraction(points: np.ndarray, head) -> float:
-    """Share of ``points`` more than 0.1 mm inside the head.
+    """Share of ``points`` more than 0.1 mm inside the head or its body.
 
     Parameters
     ----------
@@ -271,8 +271,9 @@ def inside_head_fraction(points: np.ndarray, head) -> float:
     # (fast, and exact enough that far off the surface) tells which.
     far = np.isnan(signed)
     if far.any():
-        winding = igl.fast_winding_number(np.asarray(head.mesh.vertices, np.float64),
-                                          np.asarray(head.mesh.faces, np.int64), points[far])
+        # The occluder's two closed surfaces wind twice where they overlap: still > 0.5.
+        winding = igl.fast_winding_number(np.asarray(head.occluder.vertices, np.float64),
+                                          np.asarray(head.occluder.faces, np.int64), points[far])
         inside[far] = winding > 0.5
     return float(np.mean(inside))
 

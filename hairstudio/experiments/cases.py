@@ -102,7 +102,7 @@ def measure(strands, truth, capture, head, input_views=None) -> dict:
     if input_views is not None:
         cameras = {name: ("input" if name in input_views else "held-out", camera)
                    for name, (_, camera) in cameras.items()}
-    views = compare_views(strands, truth, cameras, head.mesh)
+    views = compare_views(strands, truth, cameras, head.occluder)
     scores = strand_scores(strands, truth, seed=0)["thresholds"]
     numbers = {"per_view": {name: {"kind": v["kind"], "iou": round(float(v["iou"]), 4),
                                 "error_deg": round(float(v["orientation_error_deg"]), 3)}

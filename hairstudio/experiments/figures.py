@@ -46,7 +46,7 @@ def strands_row(strands, cameras: dict, head, label, colors=None) -> np.ndarray:
     """One grid row: a label cell, then the strands rendered from each camera."""
     cells = []
     for camera in cameras.values():
-        cells.append(render_strands_shaded(strands, camera, head_mesh=head.mesh,
+        cells.append(render_strands_shaded(strands, camera, head_mesh=head.occluder,
                                            hair_color=HAIR_COLOUR, vertex_colors=colors,
                                            width_px=1.0))
     height = max(cell.shape[0] for cell in cells)

@@ -22,7 +22,7 @@ def per_view(strands, cases_by_view: dict, head) -> dict:
     numbers = {}
     for name, case in cases_by_view.items():
         camera = case.capture.view(name).camera
-        view = compare_views(strands, case.truth, {name: ("input", camera)}, head.mesh)[name]
+        view = compare_views(strands, case.truth, {name: ("input", camera)}, head.occluder)[name]
         numbers[name] = {"case": case.name, "iou": round(float(view["iou"]), 4),
                          "error_deg": round(float(view["orientation_error_deg"]), 3)}
     return numbers

@@ -317,8 +317,8 @@ def preview_layers(node: str, preview, context: Context) -> list[Layer]:
 
 
 def head_layer(head, max_faces: int | None = None) -> Layer:
-    """The head, decimated to about ``max_faces`` for drawing."""
-    data = mesh_polydata(head.mesh)
+    """The head and its body, decimated to about ``max_faces`` for drawing."""
+    data = mesh_polydata(head.occluder)
     if max_faces is not None and data.n_cells > max_faces:
         data = data.decimate(1.0 - max_faces / data.n_cells)
     return Layer("head", data, {"color": SKIN, "smooth_shading": True, "specular": 0.15})

@@ -189,7 +189,7 @@ class Session(RunScheduling, ProjectFiles):
             return None
         key = self.keys()["deform"]
         if self._consistency[0] != key:
-            self._consistency = (key, mask_consistency(deformed, masks, cameras, self.head.mesh))
+            self._consistency = (key, mask_consistency(deformed, masks, cameras, self.head.occluder))
         return self._consistency[1]
 
     @property

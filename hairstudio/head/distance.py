@@ -165,6 +165,57 @@ def signed_distance_volume(mesh: TriangleMesh, spacing: float, margin: float) ->
     """
     lower, upper = mesh.bounds()
     volume = Volume.around(lower - margin, upper + margin, spacing, dtype=np.float32, margin=0)
+    return _fill_signed_distance(mesh, volume)
+
+
+def union_signed_distance_volume(meshes, spacing: float, margin: float) -> Volume:
+    """The signed distance to the union of closed meshes (a head and its body) on one grid.
+
+    Each mesh's distance is found as :func:`signed_distance_volume` finds it, on the
+    part of the grid within ``margin`` of its bounding box, and the grid keeps the least
+    of them: negative inside any mesh (the meshes may overlap, as the neck of the head
+    and of the body do), the distance to the nearest surface outside. A voxel farther
+    than ``margin`` from a mesh's bounding box does not see that mesh: its value is then
+    only known to be at least ``margin``, and voxels that see none are 1.0 (what
+    :meth:`Volume.sample` gives outside the grid with ``fill=1.0``).
+
+    Parameters
+    ----------
+    meshes : list of TriangleMesh
+        Each closed, faces counter-clockwise seen from outside.
+    spacing : float
+        Voxel edge, metres.
+    margin : float
+        Space kept around the meshes' bounding boxes, metres.
+
+    Returns
+    -------
+    Volume
+        ``values`` (NX, NY, NZ) float32, metres, negative inside; covers the union of the
+        meshes' bounding boxes, each grown by ``margin``.
+    """
+    if len(meshes) == 1:
+        return signed_distance_volume(meshes[0], spacing, margin)
+    bounds = [mesh.bounds() for mesh in meshes]
+    lower = np.min([b[0] for b in bounds], axis=0) - margin
+    upper = np.max([b[1] for b in bounds], axis=0) + margin
+    union = Volume.around(lower, upper, spacing, dtype=np.float32, margin=0)
+    union.values[...] = np.float32(1.0)
+    shape = np.array(union.shape)
+    for mesh, (mesh_lower, mesh_upper) in zip(meshes, bounds):
+        # The mesh's own box on the union's lattice, so its voxels are the union's voxels.
+        start = np.clip(np.floor((mesh_lower - margin - union.origin) / spacing).astype(int), 0, shape)
+        stop = np.clip(np.ceil((mesh_upper + margin - union.origin) / spacing).astype(int) + 1, 0, shape)
+        part = _fill_signed_distance(mesh, Volume(np.zeros(tuple(stop - start), dtype=np.float32),
+                                                  union.origin + spacing * start, spacing))
+        block = tuple(slice(a, b) for a, b in zip(start, stop))
+        np.minimum(union.values[block], part.values, out=union.values[block])
+    return union
+
+
+def _fill_signed_distance(mesh: TriangleMesh, volume: Volume) -> Volume:
+    """Fill ``volume.values`` (any values) with the signed distance to ``mesh``; returns it."""
+    spacing = volume.spacing
     shape = volume.shape
 
     # The band: voxels whose cells the surface may pass through, with exact distances.

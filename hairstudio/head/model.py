@@ -1,4 +1,4 @@
-"""A head for hair to grow on: its closed mesh, its scalp, and distances to it."""
+"""A head for hair to grow on: its closed mesh, its scalp, the body below it, and distances to them."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ import numpy as np
 from hairstudio.core.errors import InputError
 from hairstudio.core.mesh import TriangleMesh
 from hairstudio.core.volume import Volume
-from hairstudio.head import distance
+from hairstudio.head import distance, stored
+from hairstudio.head.body import reference_body_mesh
 from hairstudio.head.reference import CRANIUM_CENTRE, reference_head_mesh
 from hairstudio.head.scalp import scalp_face_mask
 
@@ -21,10 +22,18 @@ SDF_MARGIN = 0.04
 #: Largest distance a user's scalp vertex may lie off the head surface, metres.
 SCALP_TOLERANCE = 0.001
 
+#: Joins the disk cache's key of the reference's distance volumes; bump it when
+#: :mod:`hairstudio.head.distance` changes what it computes.
+DISTANCE_VERSION = 1
+
 
 @dataclass(eq=False)
 class HeadModel:
-    """A head: its closed surface, the scalp where hair grows, and a name.
+    """A head: its closed surface, the scalp where hair grows, the body below it, and a name.
+
+    The head and the body are both colliders (strands stay outside them:
+    :meth:`signed_distance`, :meth:`signed_distance_volume`) and occluders (what they hide
+    of the hair a photo cannot show: :attr:`occluder`).
 
     Parameters
     ----------
@@ -37,21 +46,63 @@ class HeadModel:
         ``"reference"`` for the built-in head, else the file name.
     cranium_centre : (3,) float64, optional, metres
         Known centre of the cranium; when omitted, ``centre`` derives it from the scalp.
+    body : TriangleMesh, optional
+        Closed surface of the neck, shoulders, chest and back, same frame; it may overlap
+        the head (its neck goes up into the head's). None: a head alone.
     """
 
     mesh: TriangleMesh
     scalp: TriangleMesh
     name: str
     cranium_centre: np.ndarray | None = None
+    body: TriangleMesh | None = None
     _volumes: dict = field(default_factory=dict, init=False, repr=False)
+    _occluder: TriangleMesh | None = field(default=None, init=False, repr=False)
+    _stored: bool = field(default=False, init=False, repr=False)
 
     @classmethod
-    def reference(cls) -> "HeadModel":
-        """The built-in reference head (built once per process, shared)."""
-        return _reference_model()
+    def reference(cls, body: bool = True) -> "HeadModel":
+        """The built-in reference head (built once per process, shared).
+
+        Parameters
+        ----------
+        body : bool, default: True
+            With the reference bust (:mod:`hairstudio.head.body`); False gives the head
+            alone, as the hairstyle database and the bundled sample were grown on it.
+        """
+        return _reference_model(bool(body))
+
+    def without_body(self) -> "HeadModel":
+        """This head with no body (the reference's is shared, like :meth:`reference`)."""
+        if self.body is None:
+            return self
+        if self._stored:
+            return _reference_model(False)
+        return HeadModel(self.mesh, self.scalp, self.name, self.cranium_centre)
+
+    def with_body(self, body: TriangleMesh | None) -> "HeadModel":
+        """This head on another body (None: no body)."""
+        if body is None:
+            return self.without_body()
+        return HeadModel(self.mesh, self.scalp, self.name, self.cranium_centre, body)
+
+    @property
+    def occluder(self) -> TriangleMesh:
+        """The head and the body as one mesh, for drawing and for what they hide.
+
+        Two closed surfaces that may overlap (not a closed surface when there is a body):
+        right for depth, masks and shading, not for inside tests (use
+        :meth:`signed_distance`). Shared: do not modify.
+        """
+        if self.body is None:
+            return self.mesh
+        if self._occluder is None:
+            self._occluder = TriangleMesh(np.vstack([self.mesh.vertices, self.body.vertices]),
+                                          np.vstack([self.mesh.faces, self.body.faces + self.mesh.n_vertices]))
+        return self._occluder
 
     @classmethod
-    def load(cls, head_path, scalp_path=None) -> "HeadModel":
+    def load(cls, head_path, scalp_path=None, body_path=None) -> "HeadModel":
         """A user's head from mesh files (OBJ or PLY).
 
         Parameters
@@ -62,15 +113,18 @@ class HeadModel:
         scalp_path : str or os.PathLike, optional
             Mesh of the scalp, lying on the head surface; when omitted, the scalp
             is chosen by :func:`hairstudio.head.scalp.scalp_face_mask`.
+        body_path : str or os.PathLike, optional
+            The body below the head (:func:`load_body`); when omitted, the head has none.
 
         Raises
         ------
         InputError
             A file cannot be read, the head is not closed or not head-sized in
-            metres, or the scalp is empty or off the head surface.
+            metres, the scalp is empty or off the head surface, or the body is bad.
         """
         from hairstudio.io.mesh_files import read_mesh  # written alongside; import late
 
+        body = None if body_path is None else load_body(body_path)
         mesh = _weld(read_mesh(head_path))
         _check_closed(mesh, head_path)
         size = float(np.ptp(mesh.vertices, axis=0).max())
@@ -96,7 +150,7 @@ class HeadModel:
                 raise InputError(scalp_path, f"scalp is not on the head surface: {int(wrong.sum())}"
                                              f" vertices are further than {SCALP_TOLERANCE * 1000:g} mm"
                                              f" from it (up to {worst} mm)")
-        return cls(mesh, scalp, name=os.path.basename(os.fspath(head_path)))
+        return cls(mesh, scalp, name=os.path.basename(os.fspath(head_path)), body=body)
 
     @property
     def centre(self) -> np.ndarray:
@@ -112,7 +166,7 @@ class HeadModel:
         return 0.5 * (lower + upper)
 
     def signed_distance(self, points, bound: float = np.inf) -> np.ndarray:
-        """Exact signed distance to the head surface.
+        """Exact signed distance to the head and the body (the nearer of the two).
 
         Parameters
         ----------
@@ -123,17 +177,42 @@ class HeadModel:
         Returns
         -------
         (N,) float64, metres
-            Negative inside the head.
+            Negative inside the head or the body.
 
         Notes
         -----
         libigl AABB queries: a few microseconds per point near the surface, far
         slower deep inside (where the whole cranium is almost equally far).
         """
-        return distance.signed_distance(self.mesh, points, bound)[0]
+        return self.nearest_surface(points, bound)[0]
+
+    def nearest_surface(self, points, bound: float = np.inf):
+        """Exact signed distance to the head and the body, and the closest surface point.
+
+        Parameters
+        ----------
+        points : (N, 3) float, metres
+        bound : float, default: inf
+            Distances beyond ``bound`` (metres) come back as NaN (closest points too).
+
+        Returns
+        -------
+        distance : (N,) float64, metres
+            Negative inside the head or the body: the head's or the body's, whichever is
+            less (the union's distance outside both).
+        closest : (N, 3) float64, metres
+            The closest point on the surface that distance is to.
+        """
+        result, closest = distance.signed_distance(self.mesh, points, bound)
+        if self.body is not None:
+            body, body_closest = distance.signed_distance(self.body, points, bound)
+            nearer = np.isnan(result) | (body < result)
+            result = np.where(nearer, body, result)
+            closest = np.where(nearer[:, None], body_closest, closest)
+        return result, closest
 
     def signed_distance_volume(self, spacing: float = 0.002) -> Volume:
-        """The signed distance to the head on a grid around it (cached per spacing).
+        """The signed distance to the head and the body on a grid (cached per spacing).
 
         Parameters
         ----------
@@ -143,13 +222,70 @@ class HeadModel:
         Returns
         -------
         Volume
-            ``values`` (NX, NY, NZ) float32, metres, negative inside; covers the
-            head's bounding box plus :data:`SDF_MARGIN`. Shared: do not modify.
+            ``values`` (NX, NY, NZ) float32, metres, negative inside the head or the
+            body; covers their bounding boxes plus :data:`SDF_MARGIN` (see
+            :func:`hairstudio.head.distance.union_signed_distance_volume`). The reference's
+            are kept in the user's cache folder (:mod:`hairstudio.head.stored`). Shared: do
+            not modify.
+
+        Notes
+        -----
+        At 2 mm the reference head alone is 127 x 227 x 152 voxels (17 MB), with its bust
+        258 x 333 x 174 (60 MB).
         """
         key = round(float(spacing), 9)
         if key not in self._volumes:
-            self._volumes[key] = distance.signed_distance_volume(self.mesh, key, SDF_MARGIN)
+            meshes = [self.mesh] if self.body is None else [self.mesh, self.body]
+            if self._stored:
+                self._volumes[key] = _stored_volume(meshes, key)
+            else:
+                self._volumes[key] = distance.union_signed_distance_volume(meshes, key, SDF_MARGIN)
         return self._volumes[key]
+
+
+def load_body(path) -> TriangleMesh:
+    """A user's body mesh (neck, shoulders, chest, back) from an OBJ or PLY file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Closed mesh in the world frame of the head, metres. Faces wound clockwise are
+        flipped.
+
+    Returns
+    -------
+    TriangleMesh
+
+    Raises
+    ------
+    InputError
+        The file cannot be read, or the mesh is not closed or not body-sized in metres.
+    """
+    from hairstudio.io.mesh_files import read_mesh  # written alongside; import late
+
+    mesh = _weld(read_mesh(path))
+    _check_closed(mesh, path, what="body")
+    size = float(np.ptp(mesh.vertices, axis=0).max())
+    if not 0.1 <= size <= 2.5:
+        raise InputError(path, f"body mesh is {size:g} units across; expected a bust in metres"
+                               " (about 0.3 to 0.6)")
+    if mesh.volume() < 0:
+        mesh = TriangleMesh(mesh.vertices, mesh.faces[:, ::-1])
+    return mesh
+
+
+def _stored_volume(meshes, spacing: float) -> Volume:
+    """:func:`~hairstudio.head.distance.union_signed_distance_volume` through the disk cache."""
+    parts = [DISTANCE_VERSION, spacing, SDF_MARGIN, stored.library_versions()]
+    for mesh in meshes:
+        parts += [mesh.vertices, mesh.faces]
+
+    def build():
+        volume = distance.union_signed_distance_volume(meshes, spacing, SDF_MARGIN)
+        return {"values": volume.values, "origin": volume.origin, "spacing": np.float64(volume.spacing)}
+
+    arrays = stored.stored_arrays("distance", stored.content_key(*parts), build)
+    return Volume(arrays["values"], arrays["origin"], float(arrays["spacing"]))
 
 
 def _weld(mesh: TriangleMesh) -> TriangleMesh:
@@ -164,25 +300,27 @@ def _weld(mesh: TriangleMesh) -> TriangleMesh:
     return TriangleMesh(mesh.vertices[first], faces[keep])
 
 
-def _check_closed(mesh: TriangleMesh, path) -> None:
+def _check_closed(mesh: TriangleMesh, path, what: str = "head") -> None:
     """Raise InputError naming ``path`` unless the mesh is a closed, consistently wound surface."""
     if mesh.n_faces == 0:
-        raise InputError(path, "head mesh has no faces")
+        raise InputError(path, f"{what} mesh has no faces")
     if mesh.is_watertight():
         return
     pairs = np.concatenate([mesh.faces[:, [0, 1]], mesh.faces[:, [1, 2]], mesh.faces[:, [2, 0]]])
     _, uses = np.unique(np.sort(pairs, axis=1), axis=0, return_counts=True)
     boundary, shared = int((uses == 1).sum()), int((uses > 2).sum())
     if boundary:
-        raise InputError(path, f"head mesh is not closed ({boundary} boundary edges)")
+        raise InputError(path, f"{what} mesh is not closed ({boundary} boundary edges)")
     if shared:
-        raise InputError(path, f"head mesh is not a simple closed surface ({shared} edges shared by"
+        raise InputError(path, f"{what} mesh is not a simple closed surface ({shared} edges shared by"
                                " more than two faces)")
-    raise InputError(path, "head mesh faces are not consistently oriented (some are wound the other way)")
+    raise InputError(path, f"{what} mesh faces are not consistently oriented (some are wound the other way)")
 
 
-@functools.lru_cache(maxsize=1)
-def _reference_model() -> HeadModel:
+@functools.lru_cache(maxsize=2)
+def _reference_model(body: bool) -> HeadModel:
     mesh = reference_head_mesh()
-    return HeadModel(mesh, mesh.submesh(scalp_face_mask(mesh)), name="reference",
-                     cranium_centre=CRANIUM_CENTRE.copy())
+    model = HeadModel(mesh, mesh.submesh(scalp_face_mask(mesh)), name="reference",
+                      cranium_centre=CRANIUM_CENTRE.copy(), body=reference_body_mesh() if body else None)
+    model._stored = True
+    return model

@@ -17,7 +17,8 @@ import numpy as np
 from scipy import sparse
 
 from hairstudio.core.mesh import TriangleMesh
-from hairstudio.head import implicit
+from hairstudio.head import implicit, stored
+from hairstudio.head.stored import library_versions
 
 #: (3,) float64, metres: centre of the cranium ellipsoid.
 CRANIUM_CENTRE = np.array([0.0, 0.03, -0.01])
@@ -35,7 +36,7 @@ _NECK_BOTTOM = -0.25
 
 
 @dataclass(frozen=True)
-class _Part:
+class Part:
     """One primitive of the sculpture and how it joins the shape so far."""
 
     name: str
@@ -70,54 +71,54 @@ class _Part:
         return implicit.vertical_cylinder(x, y, z, p["axis_xz"], p["radius"], p["y_bottom"], p["y_top"])
 
 
-def _ellipsoid(name, centre, radii, blend, rotation=None, carve=False):
+def ellipsoid_part(name, centre, radii, blend, rotation=None, carve=False):
     params = {"centre": tuple(centre), "radii": tuple(radii)}
     if rotation is not None:
         params["rotation"] = rotation
-    return _Part(name, "ellipsoid", params, blend, carve)
+    return Part(name, "ellipsoid", params, blend, carve)
 
 
-def _capsule(name, start, end, radius, blend):
-    return _Part(name, "capsule", {"start": tuple(start), "end": tuple(end), "radius": radius}, blend)
+def capsule_part(name, start, end, radius, blend):
+    return Part(name, "capsule", {"start": tuple(start), "end": tuple(end), "radius": radius}, blend)
 
 
-def _head_parts() -> list[_Part]:
+def _head_parts() -> list[Part]:
     """The sculpture, in the order the parts are blended in."""
     nose_tilt = implicit.rotation_xyz(-33.0, 0.0, 0.0)
     parts = [
-        _ellipsoid("cranium", CRANIUM_CENTRE, (0.075, 0.09, 0.095), blend=0.0),
+        ellipsoid_part("cranium", CRANIUM_CENTRE, (0.075, 0.09, 0.095), blend=0.0),
         # Lower face: cheekbones to jaw, set forward of the cranium centre.
-        _ellipsoid("face", (0.0, -0.03, 0.020), (0.062, 0.068, 0.068), blend=0.03),
+        ellipsoid_part("face", (0.0, -0.03, 0.020), (0.062, 0.068, 0.068), blend=0.03),
         # The mouth region bulges forward over the teeth.
-        _ellipsoid("muzzle", (0.0, -0.050, 0.066), (0.030, 0.028, 0.020), blend=0.02),
-        _ellipsoid("chin", (0.0, -0.092, 0.066), (0.019, 0.014, 0.013), blend=0.02),
-        _ellipsoid("brow ridge", (0.0, 0.026, 0.074), (0.050, 0.010, 0.013), blend=0.018),
-        _ellipsoid("nose", (0.0, 0.002, 0.097), (0.0085, 0.022, 0.010), blend=0.01, rotation=nose_tilt),
-        _ellipsoid("nose tip", (0.0, -0.015, 0.106), (0.0095, 0.0085, 0.0095), blend=0.008),
-        _ellipsoid("nostrils", (0.0, -0.022, 0.096), (0.016, 0.0075, 0.009), blend=0.008),
-        _ellipsoid("upper lip", (0.0, -0.046, 0.088), (0.022, 0.0055, 0.009), blend=0.007),
-        _ellipsoid("lower lip", (0.0, -0.0575, 0.086), (0.019, 0.006, 0.009), blend=0.007),
+        ellipsoid_part("muzzle", (0.0, -0.050, 0.066), (0.030, 0.028, 0.020), blend=0.02),
+        ellipsoid_part("chin", (0.0, -0.092, 0.066), (0.019, 0.014, 0.013), blend=0.02),
+        ellipsoid_part("brow ridge", (0.0, 0.026, 0.074), (0.050, 0.010, 0.013), blend=0.018),
+        ellipsoid_part("nose", (0.0, 0.002, 0.097), (0.0085, 0.022, 0.010), blend=0.01, rotation=nose_tilt),
+        ellipsoid_part("nose tip", (0.0, -0.015, 0.106), (0.0095, 0.0085, 0.0095), blend=0.008),
+        ellipsoid_part("nostrils", (0.0, -0.022, 0.096), (0.016, 0.0075, 0.009), blend=0.008),
+        ellipsoid_part("upper lip", (0.0, -0.046, 0.088), (0.022, 0.0055, 0.009), blend=0.007),
+        ellipsoid_part("lower lip", (0.0, -0.0575, 0.086), (0.019, 0.006, 0.009), blend=0.007),
     ]
     for side in (+1.0, -1.0):
         label = "left" if side > 0 else "right"
         ear_turn = implicit.rotation_xyz(-15.0, side * -20.0, 0.0)
         parts += [
-            _ellipsoid(f"cheekbone {label}", (side * 0.042, -0.008, 0.058), (0.022, 0.016, 0.020),
+            ellipsoid_part(f"cheekbone {label}", (side * 0.042, -0.008, 0.058), (0.022, 0.016, 0.020),
                        blend=0.02),
-            _capsule(f"jaw {label}", (side * 0.052, -0.058, -0.015), (side * 0.018, -0.095, 0.055),
+            capsule_part(f"jaw {label}", (side * 0.052, -0.058, -0.015), (side * 0.018, -0.095, 0.055),
                      0.010, blend=0.025),
             # Eye sockets carved under the brow, with eyeballs set in them.
-            _ellipsoid(f"eye socket {label}", (side * 0.032, 0.010, 0.090), (0.018, 0.011, 0.012),
+            ellipsoid_part(f"eye socket {label}", (side * 0.032, 0.010, 0.090), (0.018, 0.011, 0.012),
                        blend=0.006, carve=True),
-            _ellipsoid(f"eyeball {label}", (side * 0.032, 0.009, 0.071), (0.0125, 0.0125, 0.0125),
+            ellipsoid_part(f"eyeball {label}", (side * 0.032, 0.009, 0.071), (0.0125, 0.0125, 0.0125),
                        blend=0.003),
             # Ears: flattened ellipsoids, tilted back and turned so their rims stand out.
-            _ellipsoid(f"ear {label}", (side * 0.075, 0.0, -0.012), (0.009, 0.031, 0.019),
+            ellipsoid_part(f"ear {label}", (side * 0.075, 0.0, -0.012), (0.009, 0.031, 0.019),
                        blend=0.006, rotation=ear_turn),
-            _ellipsoid(f"concha {label}", (side * 0.0845, -0.004, -0.008), (0.004, 0.012, 0.009),
+            ellipsoid_part(f"concha {label}", (side * 0.0845, -0.004, -0.008), (0.004, 0.012, 0.009),
                        blend=0.003, carve=True, rotation=ear_turn),
         ]
-    parts.append(_Part("neck", "cylinder", {"axis_xz": (0.0, -0.025), "radius": 0.054,
+    parts.append(Part("neck", "cylinder", {"axis_xz": (0.0, -0.025), "radius": 0.054,
                                            "y_bottom": _NECK_BOTTOM, "y_top": 0.01}, blend=0.035))
     return parts
 
@@ -137,13 +138,35 @@ def head_field(spacing: float = REFERENCE_SPACING):
     origin : (3,) float64, metres
         Position of sample ``(0, 0, 0)``.
     """
-    shape = np.ceil((_UPPER - _LOWER) / spacing).astype(int) + 1
-    axes = [(_LOWER[a] + spacing * np.arange(shape[a])).astype(np.float32) for a in range(3)]
+    return sample_parts(_head_parts(), _LOWER, _UPPER, spacing)
+
+
+def sample_parts(parts, lower, upper, spacing: float):
+    """Blend a sculpture's parts, in order, on a regular grid over a box.
+
+    Parameters
+    ----------
+    parts : list of Part
+    lower, upper : (3,) float, metres
+        The box sampled; wide enough that the surface never reaches it.
+    spacing : float
+        Grid spacing, metres.
+
+    Returns
+    -------
+    field : (NX, NY, NZ) float32, metres
+        Negative inside; roughly the distance to the surface near it.
+    origin : (3,) float64, metres
+        Position of sample ``(0, 0, 0)`` (``lower``).
+    """
+    lower, upper = np.asarray(lower, dtype=np.float64), np.asarray(upper, dtype=np.float64)
+    shape = np.ceil((upper - lower) / spacing).astype(int) + 1
+    axes = [(lower[a] + spacing * np.arange(shape[a])).astype(np.float32) for a in range(3)]
     field = np.full(tuple(shape), np.float32(1.0), dtype=np.float32)
-    for part in _head_parts():
-        lower, upper = part.box(spacing)
-        start = np.clip(np.floor((lower - _LOWER) / spacing).astype(int), 0, shape)
-        stop = np.clip(np.ceil((upper - _LOWER) / spacing).astype(int) + 1, 0, shape)
+    for part in parts:
+        part_lower, part_upper = part.box(spacing)
+        start = np.clip(np.floor((part_lower - lower) / spacing).astype(int), 0, shape)
+        stop = np.clip(np.ceil((part_upper - lower) / spacing).astype(int) + 1, 0, shape)
         block = tuple(slice(a, b) for a, b in zip(start, stop))
         x = axes[0][block[0], None, None]
         y = axes[1][None, block[1], None]
@@ -156,7 +179,7 @@ def head_field(spacing: float = REFERENCE_SPACING):
             field[block] = implicit.smooth_union(current, d, part.blend)
         else:
             field[block] = np.minimum(current, d)
-    return field, _LOWER.copy()
+    return field, lower.copy()
 
 
 def taubin_smooth(mesh: TriangleMesh, iterations: int = 5, lam: float = 0.5,
@@ -195,9 +218,31 @@ def build_reference_head(spacing: float = REFERENCE_SPACING,
     TriangleMesh
         Closed, watertight, faces counter-clockwise seen from outside.
     """
+    field, origin = head_field(spacing)
+    return mesh_field(field, origin, spacing, target_faces)
+
+
+def mesh_field(field, origin, spacing: float, target_faces: int) -> TriangleMesh:
+    """The zero level of a sampled field as a closed mesh: marching cubes, qslim, Taubin.
+
+    Parameters
+    ----------
+    field : (NX, NY, NZ) float32, metres
+        Negative inside, positive on the grid's border.
+    origin : (3,) float64, metres
+        Position of sample ``(0, 0, 0)``.
+    spacing : float
+        Grid spacing, metres.
+    target_faces : int
+        Face count after decimation.
+
+    Returns
+    -------
+    TriangleMesh
+        Closed, watertight, faces counter-clockwise seen from outside.
+    """
     from skimage import measure  # slow to import; only needed when building
 
-    field, origin = head_field(spacing)
     # A border of positive samples guarantees the marching-cubes surface is closed.
     field = np.pad(field, 1, mode="constant", constant_values=np.float32(1.0))
     origin = origin - spacing
@@ -216,13 +261,38 @@ def build_reference_head(spacing: float = REFERENCE_SPACING,
     return taubin_smooth(mesh)
 
 
+def stored_mesh(name: str, parts, *sizes, build) -> TriangleMesh:
+    """A reference mesh from the disk cache (:mod:`hairstudio.head.stored`), built when missing.
+
+    Parameters
+    ----------
+    name : str
+        The cache file's prefix.
+    parts : list of Part
+        The sculpture (part of the cache key).
+    *sizes
+        Everything else the mesh depends on (boxes, spacing, face count; part of the key).
+    build : callable
+        Returns the TriangleMesh.
+    """
+    key = stored.content_key(repr(parts), *sizes, library_versions())
+
+    def arrays():
+        mesh = build()
+        return {"vertices": mesh.vertices, "faces": mesh.faces}
+
+    found = stored.stored_arrays(name, key, arrays)
+    return TriangleMesh(found["vertices"], found["faces"])
+
+
 @functools.lru_cache(maxsize=1)
 def _cached_reference_head() -> TriangleMesh:
-    return build_reference_head()
+    return stored_mesh("reference-head", _head_parts(), REFERENCE_SPACING, REFERENCE_FACES, _LOWER, _UPPER,
+                       build=build_reference_head)
 
 
 def reference_head_mesh() -> TriangleMesh:
-    """The reference head, built once per process.
+    """The reference head, built once (kept in the user's cache folder) and loaded once per process.
 
     Returns
     -------

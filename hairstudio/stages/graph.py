@@ -106,9 +106,9 @@ def capture_key(capture) -> str:
 
 
 def head_key(head) -> str:
-    """Content key of a head model: its mesh and scalp."""
+    """Content key of a head model: its mesh, scalp and body."""
     digest = hashlib.sha256()
-    for mesh in (head.mesh, head.scalp):
+    for mesh in (head.mesh, head.scalp) + (() if head.body is None else (head.body,)):
         digest.update(np.ascontiguousarray(mesh.vertices).tobytes())
         digest.update(np.ascontiguousarray(mesh.faces).tobytes())
     return digest.hexdigest()

@@ -37,7 +37,7 @@ def view_weights(surface, head, masks: dict, cameras: dict, facing_power: float 
     for name, hair_mask in masks.items():
         camera = cameras[name]
         front_depth = np.minimum(render_mesh_depth(surface.mesh, camera),
-                                 render_mesh_depth(head.mesh, camera))
+                                 render_mesh_depth(head.occluder, camera))
         facing = -(normals @ camera.direction)
         pixels = camera.project(positions)
         u = np.rint(pixels[:, 0]).astype(np.int64)

@@ -228,7 +228,7 @@ def project_strokes(strokes, surface, head, cameras: dict, stroke_width: int = 2
     for view, polylines in by_view.items():
         camera = cameras[view]
         raster = rasterize_mesh(surface.mesh, camera)
-        head_depth = rasterize_mesh(head.mesh, camera).depth
+        head_depth = rasterize_mesh(head.occluder, camera).depth
         pixels, tangents = [], []
         for line in polylines:
             for start, end in zip(line[:-1], line[1:]):

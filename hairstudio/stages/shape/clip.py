@@ -77,7 +77,7 @@ def face_vertices(mesh, masks: dict, cameras: dict, head, margin: float) -> np.n
     clipped = np.zeros(mesh.n_vertices, dtype=bool)
     for name, hair_mask in masks.items():
         camera = cameras[name]
-        head_depth = render_mesh_depth(head.mesh, camera)
+        head_depth = render_mesh_depth(head.occluder, camera)
         pixels = np.rint(camera.project(mesh.vertices)).astype(np.int64)
         u, v = pixels[:, 0], pixels[:, 1]
         inside = (u >= 0) & (v >= 0) & (u < camera.width) & (v < camera.height)

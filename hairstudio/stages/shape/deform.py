@@ -63,7 +63,6 @@ from scipy.sparse.linalg import splu
 
 from hairstudio.core.mesh import TriangleMesh
 from hairstudio.core.stage import Progress, Stage
-from hairstudio.head.distance import signed_distance as head_signed_distance
 from hairstudio.render import render_mesh_depth, voxelize_mesh
 from hairstudio.stages.shape.contours import ContourWarp, contour_correspondences
 
@@ -281,7 +280,7 @@ def push_out_of_head(vertices: np.ndarray, head, clearance: float, rounds: int =
     bound = clearance + 2.0 * volume.spacing
     for _ in range(exact_rounds):
         near = np.flatnonzero(volume.sample(moved, fill=1.0) < bound)
-        distance, closest = head_signed_distance(head.mesh, moved[near], bound)
+        distance, closest = head.nearest_surface(moved[near], bound)
         close = distance < clearance - tolerance  # NaN (beyond the bound) is clear
         if not close.any():
             break
@@ -325,7 +324,7 @@ def deform_to_masks(mesh: TriangleMesh, masks: dict, cameras: dict, params: Defo
     weight = params.laplacian_weight
     solver = ShiftedSolver(weight * (laplacian.T @ laplacian))
     anchor = 1e-3  # a weak pull to the current positions: no null space if views are missing
-    head_depths = ({name: render_mesh_depth(head.mesh, cameras[name]) for name in masks}
+    head_depths = ({name: render_mesh_depth(head.occluder, cameras[name]) for name in masks}
                    if head is not None else {})
     silhouettes = params.silhouettes
     if silhouettes == "auto":

@@ -121,7 +121,7 @@ class RetrievalViews:
             small = downsample_mask(masks[name], camera.width, camera.height)
             self.masks[i, :camera.height, :camera.width] = small
             self.distances[i] = boundary_distance(self.masks[i])
-            self.head_depths[i, :camera.height, :camera.width] = render_mesh_depth(head.mesh, camera)
+            self.head_depths[i, :camera.height, :camera.width] = render_mesh_depth(head.occluder, camera)
         self.areas = np.maximum(self.masks.reshape(len(self.names), -1).sum(axis=1), 1).astype(np.float64)
         self.projections = np.stack([self.cameras[n].P for n in self.names])
         self.directions = np.stack([self.cameras[n].direction for n in self.names])

@@ -82,7 +82,7 @@ def silhouette_ious(occupancy: Volume, masks: dict, cameras: dict, head) -> dict
     ious = {}
     for name, mask in masks.items():
         camera = cameras[name]
-        silhouette = model_silhouette(points, occupancy.spacing, camera, render_mesh_depth(head.mesh, camera))
+        silhouette = model_silhouette(points, occupancy.spacing, camera, render_mesh_depth(head.occluder, camera))
         union = (silhouette | mask).sum()
         ious[name] = float((silhouette & mask).sum() / union) if union else 1.0
     return ious

@@ -165,7 +165,7 @@ def hair_volume(deformed, head, masks, cameras, params: FieldParams):
     head_distance = head.signed_distance_volume().sample(grid_points, fill=1.0).reshape(grid.shape)
     hair = inside & (head_distance > 0)
     candidates = np.flatnonzero(hair)
-    head_depths = {name: render_mesh_depth(head.mesh, cameras[name]) for name in masks}
+    head_depths = {name: render_mesh_depth(head.occluder, cameras[name]) for name in masks}
     allowed = carve(grid_points[candidates], masks, cameras, head_depths)
     hair.reshape(-1)[candidates[~allowed]] = False
     domain = ndimage.binary_dilation(hair, iterations=2) & (head_distance > -params.spacing)

@@ -110,7 +110,7 @@ class MaskTest:
 
     def __init__(self, masks: dict, cameras: dict, head):
         self.masks, self.cameras = masks, cameras
-        self.head_depth = {name: render_mesh_depth(head.mesh, cameras[name]) for name in masks}
+        self.head_depth = {name: render_mesh_depth(head.occluder, cameras[name]) for name in masks}
         # For every pixel, the nearest hair pixel (row and column).
         self.nearest = {name: ndimage.distance_transform_edt(~mask, return_distances=False,
                                                              return_indices=True)

@@ -151,7 +151,7 @@ def view_geometry(surface_mesh: TriangleMesh, head, camera) -> ViewGeometry:
     """:class:`ViewGeometry` of G (finely meshed, outward normals) and the head in a camera."""
     raster = rasterize_mesh(surface_mesh, camera)
     frames, facing, depth = frame_map(surface_mesh, camera, raster=raster)
-    return ViewGeometry(frames, facing, depth, render_mesh_depth(head.mesh, camera), raster)
+    return ViewGeometry(frames, facing, depth, render_mesh_depth(head.occluder, camera), raster)
 
 
 def turn_frames(geometry: ViewGeometry, surface_mesh: TriangleMesh, camera,
