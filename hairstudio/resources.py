@@ -31,13 +31,17 @@ def sample_cameras() -> Path:
 
 
 def make_sample(directory: Path, strand_count: int = SAMPLE_STRANDS, size: int = SAMPLE_SIZE,
-                style=None, seed: int = SAMPLE_SEED, hair_color=HAIR_COLOUR) -> None:
+                style=None, seed: int = SAMPLE_SEED, hair_color=HAIR_COLOUR, body: bool = False,
+                span: float | None = None, centre=SAMPLE_CENTRE) -> None:
     """Build a four-view case: a procedural hairstyle rendered by the project's renderer.
 
     Writes ``front.png`` etc., ``*_mask.png``, ``cameras.json``, the ground-truth strands
     ``truth.data`` and the style ``style.json``. Deterministic. The defaults make the
     bundled sample; ``style`` (a HairStyle), ``seed`` and ``hair_color`` (sRGB 0-255) make
-    other cases.
+    other cases. ``body`` grows the hair against the reference bust (it rests on the
+    shoulders) and draws the bust in the photos (the masks lose what it hides), as real
+    photos are; ``span`` (metres the image's height covers; default 0.4) and ``centre``
+    ((3,) metres, the image's centre) frame longer hair.
     """
     from hairstudio.core.camera import Camera, STANDARD_VIEWS
     from hairstudio.database.procedural import HairStyle, grow_style
@@ -50,22 +54,25 @@ def make_sample(directory: Path, strand_count: int = SAMPLE_STRANDS, size: int =
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    # The head alone, as the bundled sample was made (its photos show no body).
-    head = HeadModel.reference(body=False)
+    # Without ``body`` the head alone, as the bundled sample was made (its photos show none).
+    head = HeadModel.reference(body=body)
     style = HairStyle(**SAMPLE_STYLE) if style is None else style
     strands = grow_style(head, style, strand_count, seed=seed)
     scale = SAMPLE_SCALE * size / SAMPLE_SIZE
+    if span is not None:
+        scale = size / float(span)
     entries = []
     for name in STANDARD_VIEWS:
-        camera = Camera.standard(name, scale, SAMPLE_CENTRE, size, size)
-        photo = render_strands_shaded(strands, camera, head_mesh=head.mesh, background=BACKGROUND,
+        camera = Camera.standard(name, scale, centre, size, size)
+        photo = render_strands_shaded(strands, camera, head_mesh=head.occluder, background=BACKGROUND,
                                       hair_color=hair_color, width_px=STRAND_WIDTH_PX,
                                       seed=seed)
         write_png(directory / f"{name}.png", photo)
-        write_png(directory / f"{name}_mask.png", visible_hair_mask(strands, camera, head.mesh))
+        write_png(directory / f"{name}_mask.png", visible_hair_mask(strands, camera, head.occluder))
         entries.append(camera_entry(camera, f"{name}.png", f"{name}_mask.png"))
     write_cameras(directory / "cameras.json", entries)
     write_data(directory / "truth.data", strands)
-    (directory / "style.json").write_text(json.dumps(
-        {"style": dataclasses.asdict(style), "seed": seed, "strands": strand_count},
-        indent=2) + "\n", encoding="utf-8")
+    record = {"style": dataclasses.asdict(style), "seed": seed, "strands": strand_count}
+    if body:
+        record["body"] = True
+    (directory / "style.json").write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")

@@ -197,17 +197,25 @@ def union_signed_distance_volume(meshes, spacing: float, margin: float) -> Volum
     if len(meshes) == 1:
         return signed_distance_volume(meshes[0], spacing, margin)
     bounds = [mesh.bounds() for mesh in meshes]
+    # The first mesh's grid is the one signed_distance_volume gives it alone, so its
+    # distances are exactly those; the union's lattice extends it to cover the others.
+    first = Volume.around(bounds[0][0] - margin, bounds[0][1] + margin, spacing, dtype=np.float32, margin=0)
     lower = np.min([b[0] for b in bounds], axis=0) - margin
     upper = np.max([b[1] for b in bounds], axis=0) + margin
-    union = Volume.around(lower, upper, spacing, dtype=np.float32, margin=0)
-    union.values[...] = np.float32(1.0)
-    shape = np.array(union.shape)
-    for mesh, (mesh_lower, mesh_upper) in zip(meshes, bounds):
+    before = np.ceil((first.origin - lower) / spacing - 1e-9).astype(int)
+    after = np.ceil((upper - first.upper) / spacing - 1e-9).astype(int)
+    origin = first.origin - spacing * before
+    shape = np.array(first.shape) + before + after
+    union = Volume(np.full(tuple(shape), np.float32(1.0)), origin, spacing)
+    for index, (mesh, (mesh_lower, mesh_upper)) in enumerate(zip(meshes, bounds)):
         # The mesh's own box on the union's lattice, so its voxels are the union's voxels.
-        start = np.clip(np.floor((mesh_lower - margin - union.origin) / spacing).astype(int), 0, shape)
-        stop = np.clip(np.ceil((mesh_upper + margin - union.origin) / spacing).astype(int) + 1, 0, shape)
+        if index == 0:
+            start, stop = before, before + np.array(first.shape)
+        else:
+            start = np.clip(np.floor((mesh_lower - margin - origin) / spacing).astype(int), 0, shape)
+            stop = np.clip(np.ceil((mesh_upper + margin - origin) / spacing).astype(int) + 1, 0, shape)
         part = _fill_signed_distance(mesh, Volume(np.zeros(tuple(stop - start), dtype=np.float32),
-                                                  union.origin + spacing * start, spacing))
+                                                  origin + spacing * start, spacing))
         block = tuple(slice(a, b) for a, b in zip(start, stop))
         np.minimum(union.values[block], part.values, out=union.values[block])
     return union

@@ -24,7 +24,7 @@ SCALP_TOLERANCE = 0.001
 
 #: Joins the disk cache's key of the reference's distance volumes; bump it when
 #: :mod:`hairstudio.head.distance` changes what it computes.
-DISTANCE_VERSION = 1
+DISTANCE_VERSION = 2
 
 
 @dataclass(eq=False)
@@ -231,7 +231,7 @@ class HeadModel:
         Notes
         -----
         At 2 mm the reference head alone is 127 x 227 x 152 voxels (17 MB), with its bust
-        258 x 333 x 174 (60 MB).
+        265 x 328 x 172 (60 MB).
         """
         key = round(float(spacing), 9)
         if key not in self._volumes:

@@ -153,6 +153,9 @@ def test_export_head(tmp_path, capsys):
 
     head, scalp = read_mesh(tmp_path / "head.obj"), read_mesh(tmp_path / "scalp.obj")
     assert head.is_watertight() and 0 < scalp.n_faces < head.n_faces
+    body = read_mesh(tmp_path / "body.obj")
+    assert body.is_watertight() and body.vertices[:, 1].min() < -0.4
+    assert "body.obj" in capsys.readouterr().out
 
 
 # --- bad input: one line naming the file, exit status 2, nothing that looks complete ------
@@ -235,6 +238,23 @@ def test_a_users_head_and_scalp_are_read(tmp_path):
     reference = HeadModel.reference()
     assert head.mesh.n_faces == reference.mesh.n_faces
     assert np.allclose(head.scalp.face_areas().sum(), reference.scalp.face_areas().sum(), rtol=1e-4)
+
+
+def test_a_users_body_is_read_and_a_bad_one_is_a_clear_error(tmp_path, capsys):
+    from hairstudio.reconstruction import load_inputs
+    from hairstudio.resources import sample_dir
+
+    assert main(["export-head", str(tmp_path)]) == 0
+    _, head = load_inputs(sample_dir() / "cameras.json", body_path=tmp_path / "body.obj")
+    assert head.body.n_faces == HeadModel.reference().body.n_faces
+    _, head = load_inputs(sample_dir() / "cameras.json", tmp_path / "head.obj", tmp_path / "scalp.obj")
+    assert head.body is None  # a user's head has the body it is given
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    for name, expected in (("nobody.obj", "nobody.obj"), ("broken.obj", "body mesh is not closed")):
+        status, err = run_bad(["reconstruct", str(sample_dir() / "cameras.json"), "-o",
+                               str(tmp_path / "o"), "--body", str(tmp_path / name)], capsys)
+        assert status == 2 and expected in err and len(err.splitlines()) == 1, err
+        assert not (tmp_path / "o").exists()
 
 
 def test_a_missing_user_head_is_a_clear_error(tmp_path, capsys):

@@ -239,6 +239,8 @@ def test_visible_mesh_mask_hides_what_is_behind_the_head(cameras, head):
 
 
 def test_push_out_leaves_every_point_a_millimetre_off_the_head(head):
+    # The head alone: its closed neck end lies deep in the body (the body has its own test).
+    head = head.without_body()
     rng = np.random.default_rng(1)
     # Points on, inside and just outside the head surface, and some far away.
     surface, _ = head.mesh.sample_surface(3000, rng)
