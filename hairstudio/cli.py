@@ -33,8 +33,9 @@ def _add_reconstruct_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scalp", default=None, help="the scalp part of --head (OBJ or PLY)")
     parser.add_argument("--body", default=None,
                         help="your own body mesh (neck, shoulders, chest, back; closed OBJ or PLY), "
-                             "world frame; default: the reference bust with the reference head, "
-                             "none with --head")
+                             "world frame, or 'none' for the head alone (photos with no body in "
+                             "them); default: the reference bust with the reference head, none "
+                             "with --head")
     parser.add_argument("--strokes", default=None, metavar="STROKES_JSON",
                         help="user strokes (default: a strokes.json beside the cameras file)")
     parser.add_argument("--debug", action="store_true",

@@ -94,18 +94,26 @@ class Reconstruction:
         return None if colored is None else colored.colors
 
 
+#: ``--body`` value for no body at all: the head alone.
+NO_BODY = "none"
+
+
 def load_inputs(cameras_json, head_path=None, scalp_path=None, body_path=None):
     """Read the capture and the head; raises InputError on bad input.
 
     The reference head comes with the reference bust; ``body_path`` replaces it (or gives
-    ``head_path`` one: a user's head has no body unless one is given).
+    ``head_path`` one: a user's head has no body unless one is given); ``"none"`` (the
+    :data:`NO_BODY` word) takes the head alone, for photos that show no body.
     """
     from hairstudio.head.model import load_body
 
-    body = load_body(body_path) if body_path else None
+    no_body = body_path is not None and os.fspath(body_path) == NO_BODY
+    body = load_body(body_path) if body_path and not no_body else None
     capture = read_cameras(cameras_json)
     if head_path:
         head = HeadModel.load(head_path, scalp_path).with_body(body)
+    elif no_body:
+        head = HeadModel.reference(body=False)
     else:
         head = HeadModel.reference() if body is None else HeadModel.reference().with_body(body)
     return capture, head

@@ -2,7 +2,8 @@
 
 A case is a four-view capture with its truth strands: the bundled sample, or a procedural
 hairstyle outside the database (its own knobs, seed 202; the database's seeds are 1000 + i)
-rendered like the sample and built on first use under ``OUT/cases/``.
+rendered like the sample and built on first use under ``OUT/cases/``; ``shoulders`` is
+grown against the reference bust and photographed with it (long hair over the shoulders).
 """
 
 from __future__ import annotations
@@ -29,7 +30,13 @@ STYLES = {
                   volume=0.018, clump_radius=0.015),
     "long": dict(length=0.36, parting="side", volume=0.014, drape="behind"),
     "short": dict(length=0.07, parting="side", volume=0.01),
+    # Grown against the reference bust and photographed with it (BODY_CASES).
+    "shoulders": dict(length=0.42, parting="centre", volume=0.014, drape="front",
+                      wave_amplitude=0.003, wave_period=0.06),
 }
+#: Cases grown against the reference bust, their photos framed to show it:
+#: ``make_sample``'s ``span`` (metres the image's height covers) and ``centre``.
+BODY_CASES = {"shoulders": dict(span=0.7, centre=(0.0, -0.15, 0.0))}
 CASE_NAMES = ("sample", *STYLES)
 CASE_SEED = 202
 
@@ -65,7 +72,8 @@ def case_folder(name: str, out, size: int = 800, strand_count: int = 6000) -> Pa
     if not (folder / "cameras.json").is_file():
         style = None if name == "sample" else HairStyle(**STYLES[name])
         seed = {} if name == "sample" else {"seed": CASE_SEED}
-        make_sample(folder, strand_count=strand_count, size=size, style=style, **seed)
+        framing = dict(BODY_CASES[name], body=True) if name in BODY_CASES else {}
+        make_sample(folder, strand_count=strand_count, size=size, style=style, **seed, **framing)
     return folder
 
 

@@ -249,6 +249,8 @@ def test_a_users_body_is_read_and_a_bad_one_is_a_clear_error(tmp_path, capsys):
     assert head.body.n_faces == HeadModel.reference().body.n_faces
     _, head = load_inputs(sample_dir() / "cameras.json", tmp_path / "head.obj", tmp_path / "scalp.obj")
     assert head.body is None  # a user's head has the body it is given
+    _, head = load_inputs(sample_dir() / "cameras.json", body_path="none")
+    assert head.body is None and head.name == "reference"
     (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     for name, expected in (("nobody.obj", "nobody.obj"), ("broken.obj", "body mesh is not closed")):
         status, err = run_bad(["reconstruct", str(sample_dir() / "cameras.json"), "-o",

@@ -66,7 +66,7 @@ def _occupied_at(model, points):
 # --- the generator and the style list ---------------------------------------------------
 
 def test_first_version_styles_grow_exactly_as_before():
-    head = HeadModel.reference()
+    head = HeadModel.reference(body=False)  # the sample was grown on the head alone
     strands = grow_style(head, HairStyle(**SAMPLE_STYLE), SAMPLE_STRANDS, seed=SAMPLE_SEED)
     truth = read_data(sample_dir() / "truth.data")
     assert np.array_equal(strands.offsets, truth.offsets)
@@ -178,7 +178,7 @@ def test_models_are_distinct(built):
 
 
 def test_no_strand_vertex_inside_the_head(built):
-    head = HeadModel.reference()
+    head = HeadModel.reference(body=False)  # the database is grown on the head alone
     for model in built[1].models:
         points = model.strands.points
         near = head.signed_distance_volume().sample(points, fill=1.0) < 0.004
@@ -187,7 +187,7 @@ def test_no_strand_vertex_inside_the_head(built):
 
 
 def test_occupancy_holds_the_strands_and_not_the_head(built):
-    head = HeadModel.reference()
+    head = HeadModel.reference(body=False)
     distance = head.signed_distance_volume()
     for model in built[1].models:
         volume = model.occupancy
