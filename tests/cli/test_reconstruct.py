@@ -53,7 +53,7 @@ def test_strands_match_every_mask(preview_run):
 def test_roots_on_the_scalp_and_no_point_inside_the_head(preview_run, preview_strands):
     import igl
 
-    head = HeadModel.reference()
+    head = HeadModel.reference(body=False)  # the run is on the head alone (conftest)
     strands = read_data(preview_run / "hair.data")
     assert len(strands) == preview_strands and (strands.counts >= 2).all()
     roots = strands.roots.astype(np.float64)

@@ -45,7 +45,8 @@ def front_camera() -> Camera:
 
 def far_head():
     """A head that hides nothing: a small box far behind the plane."""
-    return SimpleNamespace(mesh=box_mesh((-0.01, -0.01, -0.5), (0.01, 0.01, -0.48)))
+    box = box_mesh((-0.01, -0.01, -0.5), (0.01, 0.01, -0.48))
+    return SimpleNamespace(mesh=box, occluder=box)
 
 
 def noise_photo(seed: int = 0) -> np.ndarray:
@@ -110,7 +111,8 @@ def test_source_region_stops_at_the_mask_and_behind_an_occluder():
     in_source = case.sources.texel_in_source[0]
     assert in_source[u < SIZE / 2 - 1].all() and not in_source[u > SIZE / 2 + 1].any()
     # A head in front of the plane's right half hides it.
-    head = SimpleNamespace(mesh=box_mesh((0.0, -0.1, 0.02), (0.1, 0.1, 0.05)))
+    box = box_mesh((0.0, -0.1, 0.02), (0.1, 0.1, 0.05))
+    head = SimpleNamespace(mesh=box, occluder=box)
     camera = front_camera()
     geometry = {"front": view_geometry(case.mesh, head, camera)}
     capture = Capture((View("front", camera, case.photo, np.ones((SIZE, SIZE), bool)),))

@@ -69,7 +69,8 @@ def test_flow_follows_the_photos_strands_and_turns_the_frame_maps(angle):
     mask = np.ones((SIZE, SIZE), bool)
     mask[:, SIZE // 2:] = False                     # the right half is not hair: no data
     capture = Capture((View("front", camera, photo, mask),))
-    head = SimpleNamespace(mesh=box_mesh((-0.01, -0.01, -0.5), (0.01, 0.01, -0.48)))
+    box = box_mesh((-0.01, -0.01, -0.5), (0.01, 0.01, -0.48))
+    head = SimpleNamespace(mesh=box, occluder=box)
     geometry = {"front": view_geometry(mesh, head, camera)}
     normals = mesh.vertex_normals()
     tensors = flow_tensors(mesh.vertices, normals, mesh.faces, capture, {"front": mask},
@@ -121,8 +122,8 @@ def test_turned_frames_keep_the_true_field_exact_and_turn_the_patches():
     def costs(layout_frames, mesh_tensors):
         layout = patch_layout(grid.vertices, normals, grid.faces, case.texel_xyz,
                               case.texel_normal, pixel, PATCH, layout_frames)
-        geometry = view_geometry(case.mesh, SimpleNamespace(mesh=box_mesh(
-            (-0.01, -0.01, -0.5), (0.01, 0.01, -0.48))), case.camera)
+        box = box_mesh((-0.01, -0.01, -0.5), (0.01, 0.01, -0.48))
+        geometry = view_geometry(case.mesh, SimpleNamespace(mesh=box, occluder=box), case.camera)
         if mesh_tensors:
             geometry = turn_frames(geometry, case.mesh, case.camera,
                                    np.tile(tensor, (case.mesh.n_vertices, 1)))
