@@ -11,3 +11,55 @@ _os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp tbb workqueue")
 # GUI's event loop, a second kernel, another program) made each numba kernel launch ~100x
 # slower (78 ms instead of 0.75 ms per launch on a loaded 2-core machine).
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+
+def _numba_cache_dir(package, cache_root) -> str:
+    """A numba cache folder per version of the package's jitted sources.
+
+    numba invalidates a cached kernel only when its own file changes, never when a jitted
+    function it calls from another file does: after an upgrade or an edit, a kernel could
+    run with an old copy of its callee and give different bytes for the same seed. Keying
+    the folder by the contents of every file that uses numba rules that out; old folders
+    are pruned (the newest eight stay).
+
+    Parameters
+    ----------
+    package : pathlib.Path
+        The package's folder, whose ``*.py`` files are hashed.
+    cache_root : pathlib.Path
+        Where the ``numba-<hash>`` folders go.
+
+    Returns
+    -------
+    str
+        The folder, created; empty when it cannot be created (numba then uses its default).
+    """
+    import hashlib
+    import shutil
+
+    digest = hashlib.blake2b(__version__.encode(), digest_size=8)
+    for path in sorted(package.rglob("*.py")):
+        source = path.read_bytes()
+        if b"numba" in source:
+            digest.update(path.relative_to(package).as_posix().encode() + b"\0" + source)
+    folder = cache_root / f"numba-{digest.hexdigest()}"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        stale = sorted((p for p in cache_root.glob("numba-*") if p != folder),
+                       key=lambda p: p.stat().st_mtime)[:-7]
+        for old in stale:
+            shutil.rmtree(old, ignore_errors=True)
+        folder.touch()
+    except OSError:  # a read-only home: numba's own default place
+        return ""
+    return str(folder)
+
+
+if "NUMBA_CACHE_DIR" not in _os.environ:
+    from pathlib import Path as _Path
+
+    _folder = _numba_cache_dir(_Path(__file__).resolve().parent,
+                               _Path(_os.environ.get("XDG_CACHE_HOME") or _Path.home() / ".cache")
+                               / "hairstudio")
+    if _folder:
+        _os.environ["NUMBA_CACHE_DIR"] = _folder
