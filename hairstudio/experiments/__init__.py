@@ -30,7 +30,8 @@ EXPERIMENTS = {"camera-noise": camera_noise, "views": views, "meld": meld, "text
                "strands": strands}
 #: Cases each experiment runs on when none are named.
 DEFAULT_CASES = {"camera-noise": ("sample",), "views": ("sample",), "meld": (),
-                 "texture": ("sample",), "strands": CASE_NAMES}
+                 "texture": ("sample",),
+                 "strands": ("sample", "straight", "wavy", "curly", "long", "short")}
 
 
 def run_experiment(name: str, out, preset: str = "full", case_names=None, seeds: int = 3,

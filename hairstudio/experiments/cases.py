@@ -29,6 +29,12 @@ STYLES = {
                   volume=0.018, clump_radius=0.015),
     "long": dict(length=0.36, parting="side", volume=0.014, drape="behind"),
     "short": dict(length=0.07, parting="side", volume=0.01),
+    # Melding (paper Fig. 14) needs masks that "roughly correspond to a plausible 3D shape"
+    # (Sec. 5.1): curls at the straight style's length, and waves at the sample's.
+    "curly-long": dict(length=0.24, parting="centre", volume=0.011, curl=True,
+                       wave_amplitude=0.004, wave_period=0.04, clump_radius=0.012),
+    "sample-wavy": dict(length=0.2, parting="side", parting_offset=0.03, volume=0.014,
+                        wave_amplitude=0.005, wave_period=0.045, clump_radius=0.012),
 }
 CASE_NAMES = ("sample", *STYLES)
 CASE_SEED = 202

@@ -13,8 +13,8 @@ from hairstudio.experiments.cases import reconstruct
 from hairstudio.stages.graph import build_pipeline
 
 #: Label -> (the case of the front photo, the case of the back and side photos).
-MELDS = {"curly front, straight back": ("curly", "straight"),
-         "similar: wavy front, sample back": ("wavy", "sample")}
+MELDS = {"curly front, straight back": ("curly-long", "straight"),
+         "similar: wavy front, sample back": ("sample-wavy", "sample")}
 
 
 def per_view(strands, cases_by_view: dict, head) -> dict:
