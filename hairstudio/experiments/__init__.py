@@ -197,8 +197,18 @@ def table(name: str, rows: list) -> str:
         return "\n".join([header.format(first="views")]
                          + [line(f"{r['views']} ({', '.join(r['names'])})", r) for r in rows])
     if name == "strands":
-        return "\n".join([header.format(first="case, strands")]
-                         + [line(f"{r['case']}, {r['method']}", r) for r in rows])
+        keys = ("iou_input", "iou_held_out", "error_input", "error_held_out", "f1_2mm", "f1_4mm",
+                "directed_f1_10mm", "inside_head")
+        header = header.replace(" |\n", " | inside head |\n", 1) + " ---: |"
+        lines = [header.format(first="case, strands")]
+        lines += [line(f"{r['case']}, {r['method']}", r) + f" {100 * r['inside_head']:.1f} % |"
+                  for r in rows]
+        for method, group in _group(rows, "method", "method").items():
+            group = group[method]
+            mean = {k: float(np.nanmean([r[k] for r in group])) for k in keys}
+            lines.append(line(f"**mean of {len(group)}, {method}**", mean)
+                         + f" {100 * mean['inside_head']:.1f} % |")
+        return "\n".join(lines)
     if name == "texture":
         lines = ["| texture | confidence | confidence, unseen texels | orientation error, input | "
                  "held-out | F1 (4 mm, 40) | synthesize s |",

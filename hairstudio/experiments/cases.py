@@ -102,7 +102,8 @@ def measure(strands, truth, capture, head, input_views=None) -> dict:
         ``per_view`` (kind, IoU, orientation error in degrees of each view) and the means
         ``iou_input``, ``iou_held_out``, ``error_input``, ``error_held_out``, and
         ``f1_2mm``, ``f1_4mm``, ``directed_f1_10mm`` (strand F1 at (2 mm, 20 deg),
-        (4 mm, 40 deg) and directed at (10 mm, 45 deg)).
+        (4 mm, 40 deg) and directed at (10 mm, 45 deg)), and ``inside_head`` (share of
+        the strand points more than 0.1 mm inside the head).
     """
     cameras = view_cameras(capture)
     if input_views is not None:
@@ -118,8 +119,10 @@ def measure(strands, truth, capture, head, input_views=None) -> dict:
         numbers[f"iou_{key}"] = float(np.mean([v["iou"] for v in chosen])) if chosen else None
         numbers[f"error_{key}"] = (float(np.nanmean([v["orientation_error_deg"] for v in chosen]))
                                    if chosen else None)
+    depth = head.signed_distance_volume().sample(strands.points.astype(np.float64), fill=1.0)
     numbers.update(f1_2mm=scores[0]["f1"], f1_4mm=scores[2]["f1"],
-                   directed_f1_10mm=scores[3]["directed_f1"])
+                   directed_f1_10mm=scores[3]["directed_f1"],
+                   inside_head=float(np.mean(depth < -1e-4)) if len(depth) else 0.0)
     return numbers
 
 

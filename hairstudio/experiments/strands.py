@@ -1,19 +1,37 @@
-"""``strands``: the paper's strands vs the same without helix detail vs the simple growth.
+"""``strands``: the paper's strands vs the same without helix detail vs the simple growth,
+and vs the naive baseline (:mod:`hairstudio.experiments.naive`) as a yardstick.
 
 Each case runs one pipeline (everything up to the field is computed once per case) with the
 paper's strands (field, guides, skinned fill, helix detail, mask constraint), without the
-detail refinement, and with the foundation's simple field and growth.
+detail refinement, and with the foundation's simple field and growth; the naive baseline
+grows its strands from the same photos, masks and cameras.
 """
 
 from __future__ import annotations
 
+import time
+
 from hairstudio.experiments.cases import measure, reconstruct
+from hairstudio.experiments.naive import NaiveParams, naive_strands
 from hairstudio.stages.graph import build_pipeline, strands_method_overrides
 
 #: Label -> (strands method, further overrides).
 METHODS = {"paper": ("paper", {}),
            "paper, no refine": ("paper", {"refine": {"enabled": False}}),
            "simple": ("simple", {})}
+#: The naive baseline's label.
+NAIVE = "naive baseline"
+#: Per preset, the naive baseline's hull voxel (metres) and strand count (issue 13's table).
+NAIVE_SIZES = {"full": (0.003, 10000), "preview": (0.004, 4000)}
+
+
+def naive_run(case, reconstruction, preset: str):
+    """The naive baseline on the photos, masks and cameras ``reconstruction`` used."""
+    voxel, count = NAIVE_SIZES.get(preset, NAIVE_SIZES["preview"])
+    masks, cameras = reconstruction.results["segment"], reconstruction.results["cameras"]
+    images = {name: case.capture.view(name).image for name in masks}
+    return naive_strands(images, masks, cameras, case.head,
+                         NaiveParams(voxel=voxel, strand_count=count))
 
 
 def run(cases: dict, preset: str, database, log=print, pipeline=None) -> dict:
@@ -32,13 +50,21 @@ def run(cases: dict, preset: str, database, log=print, pipeline=None) -> dict:
             pictures[f"{case.name}: {label}"] = (reconstruction.strands, reconstruction.colors)
             log(f"strands {case.name} {label}: held-out error {numbers['error_held_out']:.2f} "
                 f"deg, F1 (4 mm) {numbers['f1_4mm']:.3f} ({seconds:.0f} s)")
+        started = time.perf_counter()
+        strands = naive_run(case, reconstruction, preset)
+        seconds = time.perf_counter() - started
+        numbers = measure(strands, case.truth, case.capture, case.head)
+        rows.append({"case": case.name, "method": NAIVE, "seconds": round(seconds, 1), **numbers})
+        pictures[f"{case.name}: {NAIVE}"] = (strands, None)
+        log(f"strands {case.name} {NAIVE}: held-out error {numbers['error_held_out']:.2f} "
+            f"deg, F1 (4 mm) {numbers['f1_4mm']:.3f} ({seconds:.0f} s)")
     return {"rows": rows, "pictures": pictures}
 
 
 def summary(rows: list) -> dict:
     cases = list(dict.fromkeys(row["case"] for row in rows))
     result = {}
-    for label in METHODS:
+    for label in (*METHODS, NAIVE):
         chosen = {row["case"]: row for row in rows if row["method"] == label}
         result[label] = {q: (list(range(len(cases))), [chosen[c][q] for c in cases], None)
                          for q in ("error_held_out", "f1_4mm", "iou_held_out")}

@@ -76,7 +76,7 @@ def test_meld_matches_each_photo_s_own_hair(out, shared):
 
 @pytest.mark.parametrize("name, labels, options", [
     ("texture", ["blend", "synthesis"], {"variants": ("blend", "synthesis")}),
-    ("strands", ["paper", "paper, no refine", "simple"], {})])
+    ("strands", ["paper", "paper, no refine", "simple", "naive baseline"], {})])
 def test_texture_and_strands_compare_their_methods(out, shared, name, labels, options):
     run_experiment(name, out / name, "preview", case_names=["sample"], log=lambda _: None,
                    options={**shared, **options}, **TINY)
