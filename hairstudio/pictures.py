@@ -67,6 +67,36 @@ def write_movie(path: Path, frames: list) -> None:
         partial.unlink(missing_ok=True)
 
 
+def write_turntable(out, strands, colors=None, head_mesh=None, frames: int = 36,
+                    size: int = FRAME_SIZE, progress=None) -> Path:
+    """``frames`` shaded views around the head as an animated GIF or MP4 (by ``out``'s suffix).
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        ``.gif`` or ``.mp4``.
+    strands : Strands
+    colors : (M, 3) uint8 sRGB, optional
+        The strands' vertex colours.
+    head_mesh : TriangleMesh, optional
+    frames, size : int
+        Frames, and pixels of each (square) frame.
+    progress : callable, optional
+        ``progress(done, total)`` after each frame.
+
+    Raises
+    ------
+    InputError
+        A suffix that does not fit, an MP4 this OpenCV cannot write.
+    """
+    out = Path(out)
+    if out.suffix.lower() not in MOVIE_SUFFIXES:
+        raise InputError(out, f"expected a file ending in {' or '.join(MOVIE_SUFFIXES)}")
+    cameras = turntable_cameras(strands, head_mesh, frames, size)
+    write_movie(out, render_frames(strands, cameras, head_mesh, colors, progress))
+    return out
+
+
 def render_result(result_dir, out, turntable: bool = False, frames: int = 36,
                   size: int = FRAME_SIZE, progress=None) -> Path:
     """Write pictures of the result in ``result_dir`` to ``out``; returns the path written.
@@ -104,8 +134,7 @@ def render_result(result_dir, out, turntable: bool = False, frames: int = 36,
         if not turntable:
             write_png(out, four_views(strands, head.mesh, colors, size))
         else:
-            cameras = turntable_cameras(strands, head.mesh, frames, size)
-            write_movie(out, render_frames(strands, cameras, head.mesh, colors, progress))
+            write_turntable(out, strands, colors, head.mesh, frames, size, progress)
     except OSError as error:
         raise InputError(out, f"cannot write the picture ({error.strerror or error})") from error
     return out

@@ -150,8 +150,21 @@ def install(window) -> None:
                       checkable=True, checked=True)
     head = _action(window, "&Head in 3D", lambda on: window.viewport.set_head_visible(on), "H",
                    "Show the reference head in the 3D view", checkable=True, checked=True)
-    for action in (masks, results, head):
+    window.hair_shading_action = _action(
+        window, "Hair &shading", window.set_hair_shading, "L",
+        "Light the strands as hair (Kajiya-Kay, self-shadowed, anti-aliased); off: the flat "
+        "per-strand shades for inspection", checkable=True,
+        checked=window.state.hair_shading())
+    for action in (masks, results, head, window.hair_shading_action):
         menu.addAction(action)
+    menu.addSeparator()
+    window.turntable_action = _action(window, "&Turntable", window.set_turntable, "T",
+                                      "Turn the 3D view once around the head (36 steps); "
+                                      "again to stop", checkable=True)
+    menu.addAction(window.turntable_action)
+    menu.addAction(_action(window, "Save t&urntable...", lambda: files.turntable_dialog(window),
+                           tip="Write the shown strands' turntable as a GIF or MP4 (what "
+                               "`hairstudio render --turntable` writes)"))
     menu.addSeparator()
     for index, name in enumerate(("front", "back", "left", "right")):
         menu.addAction(_action(window, f"Look from {name}", lambda n=name: _look(window, n),

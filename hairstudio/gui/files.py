@@ -229,3 +229,37 @@ def screenshot_dialog(window, viewport_only: bool = False, path=None) -> bool:
         return False
     window.show_message(f"Saved {path}")
     return True
+
+
+def turntable_dialog(window, path=None, done=None) -> None:
+    """View > Save turntable: the shown strands around the head as a GIF or MP4, written in
+    the background as ``hairstudio render --turntable`` writes it; ``done(path, error)``."""
+    from hairstudio.pictures import write_turntable
+
+    strands, colors = window.viewport.shown_strands()
+    if strands is None or not len(strands):
+        window.ask("warning", "No strands to turn",
+                   "Select a stage with strands (guides, grow, refine, constrain, color) "
+                   "that is up to date first.")
+        return
+    if path is None:
+        path, _ = QFileDialog.getSaveFileName(window, "Save a turntable", "turntable.gif",
+                                              "Animated GIF (*.gif);;MP4 movie (*.mp4)")
+        if not path:
+            return
+    head = window.session.head.mesh
+    window.show_message(f"Rendering the turntable into {path} ...")
+    task = _Task(lambda: write_turntable(path, strands, colors, head), window)
+
+    def finished(written, error):
+        if error is not None:
+            window.ask("warning", "Cannot save the turntable", str(error))
+        else:
+            window.show_message(f"Saved {written}")
+        window._turntable_task = None
+        if done is not None:
+            done(written, error)
+
+    task.finished_with.connect(finished)
+    window._turntable_task = task
+    task.start()

@@ -14,8 +14,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pyvista as pv
 
+from hairstudio.render import hair_view
+from hairstudio.render.mesh_render import linear_to_srgb, srgb_to_linear
+from hairstudio.render.strand_render import strand_jitter
+
 #: Most strands and strand points drawn (software GL draws on the GUI thread).
-MAX_STRANDS = 2500
+MAX_STRANDS = 3000
 MAX_POINTS = 90_000
 #: Most arrows of a direction field or texture.
 MAX_ARROWS = 1500
@@ -37,12 +41,16 @@ class Layer:
         Keyword arguments of ``Plotter.add_mesh``.
     texture : (S, S, 3) uint8 or None
         An image over the data's texture coordinates (row 0 at the top, v = 1).
+    hair : bool
+        Strands to light with the hair shading (the data has the point arrays of
+        :func:`add_hair_shading`); the viewport gives them its shader.
     """
 
     name: str
     data: pv.DataSet
     style: dict = field(default_factory=dict)
     texture: np.ndarray | None = None
+    hair: bool = False
 
 
 @dataclass
@@ -57,6 +65,9 @@ class Context:
     cameras : dict of str to Camera
     photos : dict of str to (H, W, 3) uint8
     masks : dict of str to (H, W) bool
+    hair_shading : bool
+        Strands lit as hair (Kajiya-Kay, :mod:`hairstudio.render.hair_view`) instead of
+        flat per-strand shades.
     """
 
     surface: object = None
@@ -64,6 +75,7 @@ class Context:
     cameras: dict = field(default_factory=dict)
     photos: dict = field(default_factory=dict)
     masks: dict = field(default_factory=dict)
+    hair_shading: bool = True
 
 
 # --- conversions -----------------------------------------------------------------------
@@ -88,13 +100,15 @@ def mesh_polydata(mesh) -> pv.PolyData:
 
 def strands_polydata(strands, colour=(92, 58, 36), max_strands: int = MAX_STRANDS,
                      max_points: int = MAX_POINTS, seed: int = 0,
-                     vertex_colors=None) -> pv.PolyData:
+                     vertex_colors=None, hair: bool = False) -> pv.PolyData:
     """Strands-like (``points``, ``offsets``) as poly-lines with per-strand shades of ``colour``
     (or of ``vertex_colors``, (M, 3) sRGB 0-255, the hair's own colour at every vertex).
 
     At most ``max_strands`` strands (a fixed random subset) and about ``max_points`` points
     (every k-th point of each strand, its tip kept) are drawn: software GL draws each frame
-    on the GUI thread, and the window must stay responsive.
+    on the GUI thread, and the window must stay responsive. With ``hair`` the point data
+    also holds what the hair shading needs (:func:`add_hair_shading`) and the shades are
+    the previews' per-strand jitter instead of the flat view's lighter tips.
     """
     points = np.asarray(strands.points, dtype=np.float32)
     offsets = np.asarray(strands.offsets, dtype=np.int64)
@@ -124,13 +138,53 @@ def strands_polydata(strands, colour=(92, 58, 36), max_strands: int = MAX_STRAND
     body[heads] = False
     cells[body] = np.arange(len(index))
     data = pv.PolyData(points[index], lines=cells)
+    base = (np.broadcast_to(np.asarray(colour, dtype=np.float32), (len(index), 3))
+            if vertex_colors is None else np.asarray(vertex_colors, dtype=np.float32)[index])
+    if hair:
+        drawn = np.concatenate([[0], np.cumsum(per_strand)]).astype(np.int64)
+        add_hair_shading(data, strands, chosen[keep], drawn, index, base, seed)
+        return data
     # Per-strand brightness and lighter tips: separate strands read as hair, not as a blob.
     shade = np.repeat(rng.uniform(0.6, 1.12, len(starts)), per_strand)
-    base = (np.asarray(colour, dtype=np.float32)[None] if vertex_colors is None
-            else np.asarray(vertex_colors, dtype=np.float32)[index])
     rgb = base * (shade * (0.75 + 0.35 * along))[:, None]
     data.point_data["rgb"] = np.clip(rgb, 0, 255).astype(np.uint8)
     return data
+
+
+def add_hair_shading(data: pv.PolyData, strands, chosen, drawn_offsets, index, base,
+                     seed: int = 0) -> None:
+    """Give drawn strands the point arrays of the hair shading.
+
+    Parameters
+    ----------
+    data : pyvista.PolyData
+        The drawn poly-lines (points ``strands.points[index]``); gets ``rgb`` (M', 3) uint8
+        (the colour with the previews' per-strand brightness and tint), ``hair_tangent``
+        (M', 3) float32 and ``hair_shade`` (M', 3) float32 (self-shadow, root darkening,
+        highlight shift; see :mod:`hairstudio.render.hair_view`).
+    strands : Strands-like
+        All the strands (the self-shadow comes from all of them).
+    chosen : (N',) int64
+        The drawn strands' indices in ``strands``.
+    drawn_offsets : (N' + 1,) int64
+        Offsets of the drawn strands in ``data``'s points.
+    index : (M',) int64
+        Each drawn point's index in ``strands.points``.
+    base : (M', 3) float32, sRGB 0-255
+    seed : int
+        Seed of the per-strand jitter (the previews use 0).
+    """
+    counts = np.diff(drawn_offsets)
+    brightness, tint, shift = strand_jitter(len(strands.offsets) - 1, seed)
+    jitter = np.repeat((tint * brightness[:, None])[chosen], counts, axis=0)
+    rgb = linear_to_srgb(srgb_to_linear(np.clip(base, 0, 255).astype(np.uint8)) * jitter)
+    data.point_data["rgb"] = rgb
+    points = np.ascontiguousarray(data.points, dtype=np.float32)
+    data.point_data["hair_tangent"] = hair_view.vertex_tangents(points, drawn_offsets)
+    shadow = hair_view.self_shadow(np.asarray(strands.points))[index]
+    data.point_data["hair_shade"] = np.stack(
+        [shadow, hair_view.root_shade(drawn_offsets),
+         np.repeat(shift[chosen], counts).astype(np.float32)], axis=1).astype(np.float32)
 
 
 def arrows(points: np.ndarray, directions: np.ndarray, length: float,
@@ -204,15 +258,28 @@ def as_strands(value):
     return None
 
 
+def strands_and_colors(value) -> tuple:
+    """(Strands, (M, 3) uint8 sRGB vertex colours or None) of a result; (None, None) when it
+    holds no strands."""
+    strands = as_strands(value)
+    if strands is None:
+        return None, None
+    colors = getattr(value, "colors", None)
+    if colors is not None and len(colors) != strands.n_points:
+        colors = None
+    return strands, colors
+
+
 def is_mesh(value) -> bool:
     return hasattr(value, "vertices") and hasattr(value, "faces")
 
 
 def _strands_layers(strands, context: Context, name: str = "strands",
                     vertex_colors=None) -> list[Layer]:
-    data = strands_polydata(strands, context.hair_colour, vertex_colors=vertex_colors)
+    data = strands_polydata(strands, context.hair_colour, vertex_colors=vertex_colors,
+                            hair=context.hair_shading)
     return [Layer(name, data, {"scalars": "rgb", "rgb": True, "line_width": 1.0,
-                               "lighting": False})]
+                               "lighting": False}, hair=context.hair_shading)]
 
 
 def _surface_of(value, context: Context):
@@ -278,11 +345,8 @@ def layers_for(node: str, result, context: Context) -> list[Layer]:
         if node == "segment" or any(isinstance(v, np.ndarray) for v in result.values()):
             return photo_quads(context, with_masks=True)
         return photo_quads(context, with_masks=False)
-    strands = as_strands(result)
+    strands, colors = strands_and_colors(result)
     if strands is not None:
-        colors = getattr(result, "colors", None)
-        if colors is not None and len(colors) != strands.n_points:
-            colors = None
         return _strands_layers(strands, context, f"{node} strands", colors)
     if hasattr(result, "mesh") and hasattr(result, "face_id"):
         data = mesh_polydata(result.mesh)

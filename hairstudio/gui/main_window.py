@@ -124,7 +124,8 @@ class MainWindow(QMainWindow):
                 widget.deleteLater()
         self.session = session
         self.undo_stack.clear()
-        self.viewport = Viewport(session)
+        self.viewport = Viewport(session, hair_shading=self.state.hair_shading())
+        self.viewport.turntable_finished.connect(self._turntable_stopped)
         self.photos = PhotoGrid(session)
         splitter = QSplitter(Qt.Orientation.Horizontal)
         splitter.addWidget(self.viewport)
@@ -229,6 +230,25 @@ class MainWindow(QMainWindow):
         self.show_message(actions.TOOL_TIPS[tool])
 
     # --- status --------------------------------------------------------------------------
+    def set_hair_shading(self, on: bool) -> None:
+        """View > Hair shading: strands lit as hair, or flat per-strand shades; remembered."""
+        self.state.update(hair_shading=bool(on))
+        self.viewport.set_hair_shading(bool(on))
+
+    def set_turntable(self, on: bool) -> None:
+        """View > Turntable: turn the 3D view once around the head, or stop."""
+        if on and not self.viewport.turntable_running:
+            self.viewport.start_turntable()
+        elif not on:
+            self.viewport.stop_turntable()
+
+    def _turntable_stopped(self) -> None:
+        action = getattr(self, "turntable_action", None)
+        if action is not None and action.isChecked():
+            action.blockSignals(True)
+            action.setChecked(False)
+            action.blockSignals(False)
+
     def show_message(self, text: str) -> None:
         self.message.setText(text)
 

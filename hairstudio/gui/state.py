@@ -2,7 +2,8 @@
 
 They live in ``$HAIRSTUDIO_STATE``, else ``$XDG_STATE_HOME/hairstudio``, else
 ``~/.local/state/hairstudio``. ``settings.json`` holds the recent files and settings
-(``autosave_seconds``: the autosave's interval, default 60). The autosave is ``autosave.hairstudio``; ``autosave.lock``
+(``autosave_seconds``: the autosave's interval, default 60; ``hair_shading``: View > Hair
+shading, default true). The autosave is ``autosave.hairstudio``; ``autosave.lock``
 holds the process id of the window writing it. A clean exit removes both, so an autosave
 whose writer is gone is the work of a window that crashed, and the next start offers it.
 """
@@ -79,6 +80,11 @@ class AppState:
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 1:
             return DEFAULT_AUTOSAVE_SECONDS
         return float(min(value, 24 * 3600))
+
+    def hair_shading(self) -> bool:
+        """View > Hair shading as last set (the ``hair_shading`` setting; default on)."""
+        value = self.settings().get("hair_shading", True)
+        return value if isinstance(value, bool) else True
 
     def recent(self) -> list[str]:
         return [p for p in self.settings().get("recent", []) if Path(p).exists()]

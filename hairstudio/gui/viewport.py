@@ -3,7 +3,10 @@
 VTK is touched only here, on the GUI thread. What to draw comes from
 :func:`hairstudio.gui.layers.layers_for`; previews of a running stage (the synthesis's
 intermediate textures) replace the surface's texture in place, so the user watches the
-texture form.
+texture form. Strands are lit as hair (:mod:`hairstudio.gui.hair_actor`) unless
+:meth:`Viewport.set_hair_shading` turns that off for the flat per-strand shades; the
+turntable turns the view around the head along :func:`hairstudio.render.turntable.
+turntable_cameras`' path.
 """
 
 from __future__ import annotations
@@ -18,12 +21,18 @@ from pyvistaqt import QtInteractor
 from PyQt6.QtCore import QTimer, pyqtSignal
 from PyQt6.QtWidgets import QVBoxLayout, QWidget
 
+from hairstudio.gui import hair_actor
 from hairstudio.gui import layers as layer_adapters
 from hairstudio.gui.theme import VIEWPORT_BACKGROUND
+from hairstudio.render.turntable import turntable_cameras
 from hairstudio.stages.graph import STAGE_ORDER
 
 #: Faces of the head as drawn (the reference head has 60,000; a fifth draws five times faster).
 HEAD_FACES = 12_000
+#: Steps of the turntable (one turn) and milliseconds between them (the movies' 12 frames
+#: a second; a slower frame just delays the next step).
+TURNTABLE_STEPS = 36
+TURNTABLE_MS = 83
 
 
 class Viewport(QWidget):
@@ -33,13 +42,19 @@ class Viewport(QWidget):
     -------
     point_picked(point)
         A right-click on a surface: the (3,) world point.
+    turntable_finished()
+        The turntable stopped (its turn done, or :meth:`stop_turntable`).
     """
 
     point_picked = pyqtSignal(object)
+    turntable_finished = pyqtSignal()
 
-    def __init__(self, session, parent=None):
+    def __init__(self, session, parent=None, hair_shading: bool = True):
         super().__init__(parent)
         self.session = session
+        self.hair_shading = hair_shading
+        self._hair_actors: list = []
+        self._drawn: list = []
         # No MSAA and no periodic re-render: software GL (llvmpipe) pays for every frame.
         self.plotter = QtInteractor(self, auto_update=False, multi_samples=0)
         layout = QVBoxLayout(self)
@@ -62,6 +77,16 @@ class Viewport(QWidget):
         self._render_timer.setSingleShot(True)
         self._render_timer.setInterval(0)
         self._render_timer.timeout.connect(self._render_now)
+        self._turntable_timer = QTimer(self)
+        self._turntable_timer.setInterval(TURNTABLE_MS)
+        self._turntable_timer.timeout.connect(self._turntable_step)
+        self._turntable: list = []
+        self.turntable_steps_shown = 0
+        # The hair shader reads the camera's rotation: set it before every frame.
+        self.plotter.renderer.AddObserver(
+            "StartEvent", lambda *_: hair_actor.update_view(self._hair_actors,
+                                                            self.plotter.renderer.GetActiveCamera()))
+        self._set_anti_aliasing(hair_shading)
         session.selection_changed.connect(lambda node: self.refresh())
         session.result_ready.connect(self._on_result)
         session.preview.connect(self._on_preview)
@@ -85,7 +110,7 @@ class Viewport(QWidget):
             surface=self.session.result("remesh"), hair_colour=self.session.hair_colour,
             cameras=self.session.cameras(),
             photos={v.name: v.image for v in self.session.capture.views},
-            masks=self.session.masks())
+            masks=self.session.masks(), hair_shading=self.hair_shading)
 
     def shown(self) -> tuple | None:
         """(node, key) of what the view draws."""
@@ -133,15 +158,39 @@ class Viewport(QWidget):
             self._caption.SetText(2, text)  # 2: the upper left corner
         self.caption = text
 
+    def set_hair_shading(self, on: bool) -> None:
+        """Light strands as hair (True) or draw them in flat per-strand shades (False)."""
+        if on == self.hair_shading:
+            return
+        self.hair_shading = on
+        self._set_anti_aliasing(on)
+        self._shown = None  # draw the shown result again, the other way
+        self.refresh()
+
+    def _set_anti_aliasing(self, on: bool) -> None:
+        # FXAA: one screen pass, cheap next to multisampling under software GL.
+        if on:
+            self.plotter.enable_anti_aliasing("fxaa")
+        else:
+            self.plotter.disable_anti_aliasing()
+
     def _draw(self, layers) -> None:
         for actor in self._actors:
             self.plotter.remove_actor(actor, render=False)
-        self._actors = []
+        self._actors, self._hair_actors = [], []
+        self._drawn = []
         for layer in layers:
             style = dict(layer.style)
             if layer.texture is not None:
                 style["texture"] = pv.Texture(layer.texture)
             if layer.data.n_points == 0:
+                continue
+            self._drawn.append(layer.data)
+            if layer.hair:
+                actor = hair_actor.hair_actor(layer.data, style.get("line_width", 1.0))
+                self.plotter.add_actor(actor, reset_camera=False, render=False)
+                self._hair_actors.append(actor)
+                self._actors.append(actor)
                 continue
             self._actors.append(self.plotter.add_mesh(layer.data, reset_camera=False,
                                                       render=False, **style))
@@ -190,6 +239,49 @@ class Viewport(QWidget):
         self.plotter.reset_camera()
         self.request_render()
 
+    def shown_strands(self) -> tuple:
+        """(Strands, (M, 3) uint8 colours or None) of the shown result; (None, None) when it
+        holds no strands."""
+        if self._shown is None or self._shown[1] in (None, "preview"):
+            return None, None
+        result = self.session.result(self._shown[0])
+        return layer_adapters.strands_and_colors(result) if result is not None else (None, None)
+
+    # --- turntable -----------------------------------------------------------------
+    def turntable_path(self, steps: int = TURNTABLE_STEPS) -> list:
+        """The cameras of ``hairstudio render --turntable`` around what is drawn and the head."""
+        drawn = [np.asarray(data.points) for data in self._drawn]
+        points = np.concatenate(drawn) if drawn else np.zeros((0, 3))
+        head = self.session.head.mesh if self._head_actor.GetVisibility() else None
+        if not len(points) and head is None:
+            head = self.session.head.mesh
+        return turntable_cameras(pv.PolyData(points) if len(points) else pv.PolyData(), head,
+                                 frames=steps)
+
+    @property
+    def turntable_running(self) -> bool:
+        return self._turntable_timer.isActive()
+
+    def start_turntable(self, steps: int = TURNTABLE_STEPS) -> None:
+        """Turn the view once around the head in ``steps`` steps (from the front)."""
+        self._turntable = self.turntable_path(steps)
+        self.turntable_steps_shown = 0
+        self._turntable_step()
+        self._turntable_timer.start()
+
+    def stop_turntable(self) -> None:
+        if self._turntable_timer.isActive() or self._turntable:
+            self._turntable_timer.stop()
+            self._turntable = []
+            self.turntable_finished.emit()
+
+    def _turntable_step(self) -> None:
+        if self.turntable_steps_shown >= len(self._turntable):
+            self.stop_turntable()
+            return
+        self.look_from(self._turntable[self.turntable_steps_shown])
+        self.turntable_steps_shown += 1
+
     def set_head_visible(self, visible: bool) -> None:
         self._head_actor.SetVisibility(visible)
         self.request_render()
@@ -214,4 +306,5 @@ class Viewport(QWidget):
         return np.asarray(self.plotter.screenshot(return_img=True))[..., :3]
 
     def close(self) -> None:
+        self._turntable_timer.stop()
         self.plotter.close()

@@ -252,14 +252,35 @@ def render_strands_shaded(strands: Strands, camera: Camera, head_mesh: TriangleM
     return linear_to_srgb(linear)
 
 
+def strand_jitter(count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The per-strand variation that makes separate strands read as hair.
+
+    Parameters
+    ----------
+    count : int
+        Strands.
+    seed : int
+
+    Returns
+    -------
+    brightness : (N,) float64
+        Factor on the strand's linear colour, 0.55 to 1.3.
+    tint : (N, 3) float64
+        Factor per channel, about 1 (sigma 0.06).
+    shift : (N,) float64
+        Extra tangent shift of the strand's highlights (sigma 0.08).
+    """
+    rng = np.random.default_rng(seed)
+    brightness = rng.uniform(0.55, 1.3, count)
+    tint = 1.0 + rng.normal(0.0, 0.06, (count, 3))
+    shift = rng.normal(0.0, 0.08, count)
+    return brightness, tint, shift
+
+
 def _shade_hair(strands, camera, frame, pixels, light, hair_color, vertex_colors, seed,
                 linear) -> None:
     # Kajiya-Kay shading of the hair pixels into ``linear`` (H, W, 3) float32, in place.
-    rng = np.random.default_rng(seed)
-    n = len(strands)
-    brightness = rng.uniform(0.55, 1.3, n)
-    tint = 1.0 + rng.normal(0.0, 0.06, (n, 3))
-    shift = rng.normal(0.0, 0.08, n)
+    brightness, tint, shift = strand_jitter(len(strands), seed)
     if vertex_colors is None:
         strand_color = srgb_to_linear(hair_color)[None, :] * tint * brightness[:, None]
         vertex_color = np.repeat(strand_color, strands.counts, axis=0)

@@ -1,0 +1,130 @@
+"""The 3D view's hair: shading on and off, its frame time, the turntable."""
+
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from guitools import needs_display, report, wait_until
+from hairstudio.core.strands import Strands
+from hairstudio.gui import layers
+from hairstudio.io.strand_formats import read_data
+from hairstudio.resources import sample_dir
+
+pytestmark = needs_display
+#: Frames rendered while the camera turns.
+FRAMES = 12
+
+
+@dataclass
+class Coloured:
+    """A result like the ``color`` stage's: strands and their vertex colours."""
+
+    strands: Strands
+    colors: np.ndarray
+
+
+def sample_hair(count: int, seed: int = 0) -> Coloured:
+    """``count`` strands of the sample's true hair (6,000 strands; more are copies of them
+    moved by up to 3 mm), coloured like the sample's hair with a darker crown."""
+    truth = read_data(sample_dir() / "truth.data")
+    rng = np.random.default_rng(seed)
+    chosen = rng.choice(len(truth), count, replace=count > len(truth))
+    strands = truth.subset(chosen)
+    moved = rng.uniform(-0.003, 0.003, (count, 3)).astype(np.float32)
+    if count > len(truth):
+        strands = Strands(strands.points + np.repeat(moved, strands.counts, axis=0), strands.offsets)
+    height = strands.points[:, 1]
+    lift = ((height - height.min()) / max(np.ptp(height), 1e-6))[:, None]
+    colors = np.clip((92, 58, 34) * (1.1 - 0.3 * lift), 0, 255).astype(np.uint8)
+    return Coloured(strands, colors)
+
+
+def show(viewport, result) -> None:
+    viewport._draw(layers.layers_for("color", result, viewport.context()))
+    viewport.plotter.reset_camera(render=False)
+
+
+def save_shot(viewport, name: str) -> None:
+    """Keep a picture of the 3D view in $HAIRSTUDIO_GUI_SHOTS (a folder), if set."""
+    folder = os.environ.get("HAIRSTUDIO_GUI_SHOTS")
+    if folder:
+        from hairstudio.io.images import write_png
+
+        write_png(os.path.join(folder, name), viewport.screenshot())
+
+
+def frame_times(viewport, frames: int = FRAMES) -> dict:
+    """Wall and CPU milliseconds per frame while the camera turns by 360 / frames degrees."""
+    camera = viewport.plotter.renderer.GetActiveCamera()
+    viewport.plotter.render()  # shaders compiled, buffers uploaded
+    wall, cpu = [], []
+    for _ in range(frames):
+        camera.Azimuth(360 / frames)
+        start, start_cpu = time.perf_counter(), time.process_time()
+        viewport.plotter.render()
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return {"wall_ms": round(1000 * float(np.median(wall)), 1),
+            "wall_max_ms": round(1000 * float(np.max(wall)), 1),
+            "cpu_ms": round(1000 * float(np.median(cpu)), 1)}
+
+
+@pytest.mark.parametrize("count", [3000, 30000])
+def test_frame_time_of_shaded_hair(window, count):
+    viewport = window.viewport
+    hair = sample_hair(count)
+    numbers = {}
+    for shading in (False, True):
+        viewport.set_hair_shading(shading)
+        started = time.perf_counter()
+        show(viewport, hair)
+        numbers["draw_s" if shading else "flat_draw_s"] = round(time.perf_counter() - started, 2)
+        times = frame_times(viewport)
+        save_shot(viewport, f"hair-{count}-{'shaded' if shading else 'flat'}.png")
+        numbers.update({(k if shading else f"flat_{k}"): v for k, v in times.items()})
+    data = viewport._drawn[0]
+    numbers.update(strands=count, drawn_strands=data.n_lines, drawn_points=data.n_points,
+                   load=round(os.getloadavg()[0], 2), size=list(viewport.plotter.window_size))
+    report(f"hair_frame_time_{count}", **numbers)
+    # Goal: 100 ms a frame at 3,000 strands on an idle machine; a shared one is slower.
+    assert numbers["wall_ms"] < 1000
+
+
+def test_the_toggle_switches_to_flat_shades_and_is_remembered(window):
+    viewport = window.viewport
+    hair = sample_hair(300)
+    window.hair_shading_action.setChecked(True)
+    show(viewport, hair)
+    assert viewport._hair_actors and "hair_tangent" in viewport._drawn[0].point_data
+    shaded = viewport.screenshot()
+    window.hair_shading_action.trigger()  # off
+    assert not viewport.hair_shading and window.state.hair_shading() is False
+    show(viewport, hair)
+    assert not viewport._hair_actors and "hair_tangent" not in viewport._drawn[0].point_data
+    flat = viewport.screenshot()
+    assert np.abs(shaded.astype(int) - flat.astype(int)).sum(axis=2).mean() > 1
+    window.hair_shading_action.trigger()  # on again, and so for the next window
+    assert viewport.hair_shading and window.state.hair_shading() is True
+
+
+def test_the_turntable_turns_once_around_the_head_and_stops(window):
+    viewport = window.viewport
+    show(viewport, sample_hair(300))
+    path = viewport.turntable_path()
+    window.turntable_action.trigger()
+    assert viewport.turntable_running
+    assert wait_until(lambda: not viewport.turntable_running, 30)
+    assert viewport.turntable_steps_shown == len(path) == 36
+    assert not window.turntable_action.isChecked()
+    # The view looks along the last camera of `hairstudio render --turntable`'s path.
+    camera = viewport.plotter.camera
+    looking = np.subtract(camera.focal_point, camera.position)
+    assert np.allclose(looking / np.linalg.norm(looking), path[-1].direction, atol=1e-6)
+    # Stoppable half way.
+    window.turntable_action.trigger()
+    assert wait_until(lambda: viewport.turntable_steps_shown >= 3, 10)
+    window.turntable_action.trigger()
+    assert not viewport.turntable_running and viewport.turntable_steps_shown < 36
