@@ -231,9 +231,10 @@ def screenshot_dialog(window, viewport_only: bool = False, path=None) -> bool:
     return True
 
 
-def turntable_dialog(window, path=None, done=None) -> None:
-    """View > Save turntable: the shown strands around the head as a GIF or MP4, written in
-    the background as ``hairstudio render --turntable`` writes it; ``done(path, error)``."""
+def turntable_dialog(window, path=None, done=None, frames: int = 36) -> None:
+    """View > Save turntable: the shown strands around the head as a GIF or MP4 of
+    ``frames`` frames, written in the background as ``hairstudio render --turntable``
+    writes it; ``done(path, error)`` after."""
     from hairstudio.pictures import write_turntable
 
     strands, colors = window.viewport.shown_strands()
@@ -249,7 +250,7 @@ def turntable_dialog(window, path=None, done=None) -> None:
             return
     head = window.session.head.mesh
     window.show_message(f"Rendering the turntable into {path} ...")
-    task = _Task(lambda: write_turntable(path, strands, colors, head), window)
+    task = _Task(lambda: write_turntable(path, strands, colors, head, frames), window)
 
     def finished(written, error):
         if error is not None:

@@ -8,6 +8,7 @@ hair actor before each render (the viewport calls it from the renderer's ``Start
 
 from __future__ import annotations
 
+import numpy as np
 import pyvista as pv
 from vtkmodules.vtkCommonDataModel import vtkDataObject
 from vtkmodules.vtkRenderingCore import vtkActor, vtkPolyDataMapper
@@ -52,8 +53,11 @@ def hair_actor(data: pv.PolyData, line_width: float = 1.0) -> vtkActor:
         add = (shaders.AddVertexShaderReplacement if stage == "vertex"
                else shaders.AddFragmentShaderReplacement)
         add(tag, True, code, False)
-    shaders.GetVertexCustomUniforms().SetUniformMatrix3x3(hair_view.ROTATION_UNIFORM,
-                                                          [1, 0, 0, 0, 1, 0, 0, 0, 1])
+    uniforms = shaders.GetVertexCustomUniforms()
+    uniforms.SetUniformMatrix3x3(hair_view.ROTATION_UNIFORM, [1, 0, 0, 0, 1, 0, 0, 0, 1])
+    low, high = np.asarray(data.bounds).reshape(3, 2).T
+    uniforms.SetUniform3f(hair_view.CENTRE_UNIFORM, [float(v) for v in (low + high) / 2])
+    uniforms.SetUniformf(hair_view.RADIUS_UNIFORM, float(max(np.max(high - low) / 2, 1e-3)))
     return actor
 
 

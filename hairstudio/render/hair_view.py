@@ -12,7 +12,9 @@ light and per-strand jitter, in linear light.
   turn freely.
 - :func:`fragment_code` / :data:`VERTEX_DECLARATIONS` ...: the GLSL put into VTK's polydata
   shader by the window (its tags ``//VTK::Normal::Dec`` etc.), and :func:`view_rotation` for
-  the uniform that turns model tangents into view coordinates.
+  the uniform that turns model tangents into view coordinates; a depth cue darkens the far
+  half of the hair (strands seen through gaps, the silhouette's back), so that the volume
+  reads as the view turns.
 
 Coordinates: model = world metres; view = the camera's frame, +x right, +y up, +z toward
 the viewer (VTK's view coordinates).
@@ -41,6 +43,12 @@ SOLID_FRACTION = 0.15
 SHADOW_STRENGTH = 0.45
 #: Name of the view-rotation uniform (a mat3) the GLSL reads.
 ROTATION_UNIFORM = "hairViewRotation"
+#: Names of the uniforms of the depth cue: the hair's centre (vec3, metres) and radius
+#: (float, metres); fragments on the far half of the hair, as the camera looks, are darker.
+CENTRE_UNIFORM = "hairCentre"
+RADIUS_UNIFORM = "hairRadius"
+#: Darkening of the farthest strands (a fragment a radius behind the centre).
+DEPTH_CUE = 0.35
 #: Names of the vertex attributes: the tangent (vec3, model coordinates) and the shade
 #: (vec3: the self-shadow, the root darkening, the strand's highlight shift).
 TANGENT_ATTRIBUTE = "hairTangentMC"
@@ -172,14 +180,18 @@ in vec3 {TANGENT_ATTRIBUTE};
 in vec3 {SHADE_ATTRIBUTE};
 out vec3 hairTangentVC;
 out vec3 hairShade;
+out float hairDepthCue;
 """
 VERTEX_BODY = f"""//VTK::Normal::Impl
 hairTangentVC = {ROTATION_UNIFORM} * {TANGENT_ATTRIBUTE};
 hairShade = {SHADE_ATTRIBUTE};
+float hairBehind = -({ROTATION_UNIFORM} * (vertexMC.xyz - {CENTRE_UNIFORM})).z / {RADIUS_UNIFORM};
+hairDepthCue = 1.0 - {DEPTH_CUE:.6f} * clamp(hairBehind, 0.0, 1.0);
 """
 FRAGMENT_DECLARATIONS = """//VTK::Normal::Dec
 in vec3 hairTangentVC;
 in vec3 hairShade;
+in float hairDepthCue;
 """
 
 
@@ -192,7 +204,8 @@ def fragment_code(lobes=HAIR_LOBES, light=LIGHT_VIEW) -> str:
     ``T'`` the tangent shifted along the view-facing normal by the lobe's shift plus the
     strand's (``hairShade.z``); everything times the self-shadow (``hairShade.x``), the
     diffuse part also times the root darkening (``hairShade.y``). The same arithmetic as
-    :func:`~.shading.shade_kajiya_kay` (orthographic view along -z).
+    :func:`~.shading.shade_kajiya_kay` (orthographic view along -z), then the depth cue:
+    up to :data:`DEPTH_CUE` darker on the far half of the hair.
 
     Parameters
     ----------
@@ -222,5 +235,6 @@ def fragment_code(lobes=HAIR_LOBES, light=LIGHT_VIEW) -> str:
   float hairPeak = max(max(hairBase.r, hairBase.g), max(hairBase.b, 1e-6));
   vec3 hairLinear = hairBase * (0.25 + 0.75 * hairDiffuse) * hairShade.y * hairShade.x
                     + hairShade.x * (vec3(hairPrimary) + hairSecondary * hairBase / hairPeak);
+  hairLinear = hairLinear * hairDepthCue;
   gl_FragData[0] = vec4(pow(clamp(hairLinear, 0.0, 1.0), vec3(1.0 / 2.2)), opacity);
 """

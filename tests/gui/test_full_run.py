@@ -139,6 +139,21 @@ def test_export_writes_every_strand_format(finished, tmp_path):
     assert report_["strands"] > 0
 
 
+def test_save_turntable_writes_what_render_writes(finished, tmp_path):
+    window, _ = finished
+    window.session.select(window.session.nodes[-1])
+    outcome = []
+    files.turntable_dialog(window, tmp_path / "turn.gif", frames=3,
+                           done=lambda path, error: outcome.append((path, error)))
+    assert wait_until(lambda: outcome, 120)
+    path, error = outcome[0]
+    assert error is None
+    from PIL import Image
+
+    with Image.open(path) as movie:
+        assert movie.n_frames == 3 and movie.size == (480, 480)
+
+
 def test_save_close_and_reopen_give_the_same_state(finished, tmp_path, runner):
     window, _ = finished
     session = window.session
