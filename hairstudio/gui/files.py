@@ -175,20 +175,31 @@ def export(window, folder, done=None) -> None:
             done(None, InputError(None, "not up to date"))
         return
     window.show_message(f"Exporting to {folder} ...")
-    task = _Task(lambda: session.export(folder), window)
 
-    def finished(report, error):
+    def exported(report):
+        window.show_message(f"Exported {report['strands']} strands to {folder}")
+        window.append_log(f"exported to {folder}")
+
+    _in_background(window, "_export_task", lambda: session.export(folder), "Export failed",
+                   exported, done)
+
+
+def _in_background(window, name: str, function, failed: str, succeeded, done=None) -> None:
+    """``function()`` off the GUI thread, its task kept as ``window.<name>`` meanwhile; then
+    ``succeeded(result)`` or a warning titled ``failed``, and ``done(result, error)``."""
+    task = _Task(function, window)
+
+    def finished(result, error):
         if error is not None:
-            window.ask("warning", "Export failed", str(error))
+            window.ask("warning", failed, str(error))
         else:
-            window.show_message(f"Exported {report['strands']} strands to {folder}")
-            window.append_log(f"exported to {folder}")
-        window._export_task = None
+            succeeded(result)
+        setattr(window, name, None)
         if done is not None:
-            done(report, error)
+            done(result, error)
 
     task.finished_with.connect(finished)
-    window._export_task = task
+    setattr(window, name, task)
     task.start()
 
 
@@ -250,17 +261,7 @@ def turntable_dialog(window, path=None, done=None, frames: int = 36) -> None:
             return
     head = window.session.head.mesh
     window.show_message(f"Rendering the turntable into {path} ...")
-    task = _Task(lambda: write_turntable(path, strands, colors, head, frames), window)
-
-    def finished(written, error):
-        if error is not None:
-            window.ask("warning", "Cannot save the turntable", str(error))
-        else:
-            window.show_message(f"Saved {written}")
-        window._turntable_task = None
-        if done is not None:
-            done(written, error)
-
-    task.finished_with.connect(finished)
-    window._turntable_task = task
-    task.start()
+    _in_background(window, "_turntable_task",
+                   lambda: write_turntable(path, strands, colors, head, frames),
+                   "Cannot save the turntable", lambda written: window.show_message(f"Saved {written}"),
+                   done)

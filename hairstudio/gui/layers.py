@@ -21,6 +21,11 @@ from hairstudio.render.strand_render import strand_jitter
 #: Most strands and strand points drawn (software GL draws on the GUI thread).
 MAX_STRANDS = 3000
 MAX_POINTS = 90_000
+#: Most strands and points of hair-shaded strands while the view is still: more strands
+#: than that are drawn as the first subset while the camera moves and all of them (up to
+#: this budget) when it stops.
+MAX_STILL_STRANDS = 30_000
+MAX_STILL_POINTS = 400_000
 #: Most arrows of a direction field or texture.
 MAX_ARROWS = 1500
 SKIN = (0.86, 0.70, 0.60)
@@ -44,6 +49,9 @@ class Layer:
     hair : bool
         Strands to light with the hair shading (the data has the point arrays of
         :func:`add_hair_shading`); the viewport gives them its shader.
+    detail : str
+        ``"always"``, or ``"moving"`` / ``"still"``: drawn only while the camera moves /
+        is still (a light subset of many strands, and all of them).
     """
 
     name: str
@@ -51,6 +59,7 @@ class Layer:
     style: dict = field(default_factory=dict)
     texture: np.ndarray | None = None
     hair: bool = False
+    detail: str = "always"
 
 
 @dataclass
@@ -100,15 +109,16 @@ def mesh_polydata(mesh) -> pv.PolyData:
 
 def strands_polydata(strands, colour=(92, 58, 36), max_strands: int = MAX_STRANDS,
                      max_points: int = MAX_POINTS, seed: int = 0,
-                     vertex_colors=None, hair: bool = False) -> pv.PolyData:
+                     vertex_colors=None, hair: bool = False, shadow=None) -> pv.PolyData:
     """Strands-like (``points``, ``offsets``) as poly-lines with per-strand shades of ``colour``
     (or of ``vertex_colors``, (M, 3) sRGB 0-255, the hair's own colour at every vertex).
 
     At most ``max_strands`` strands (a fixed random subset) and about ``max_points`` points
     (every k-th point of each strand, its tip kept) are drawn: software GL draws each frame
     on the GUI thread, and the window must stay responsive. With ``hair`` the point data
-    also holds what the hair shading needs (:func:`add_hair_shading`) and the shades are
-    the previews' per-strand jitter instead of the flat view's lighter tips.
+    also holds what the hair shading needs (:func:`add_hair_shading`; ``shadow``, its
+    self-shadow of every point, when already known) and the shades are the previews'
+    per-strand jitter instead of the flat view's lighter tips.
     """
     points = np.asarray(strands.points, dtype=np.float32)
     offsets = np.asarray(strands.offsets, dtype=np.int64)
@@ -142,7 +152,7 @@ def strands_polydata(strands, colour=(92, 58, 36), max_strands: int = MAX_STRAND
             if vertex_colors is None else np.asarray(vertex_colors, dtype=np.float32)[index])
     if hair:
         drawn = np.concatenate([[0], np.cumsum(per_strand)]).astype(np.int64)
-        add_hair_shading(data, strands, chosen[keep], drawn, index, base, seed)
+        add_hair_shading(data, strands, chosen[keep], drawn, index, base, seed, shadow)
         return data
     # Per-strand brightness and lighter tips: separate strands read as hair, not as a blob.
     shade = np.repeat(rng.uniform(0.6, 1.12, len(starts)), per_strand)
@@ -152,7 +162,7 @@ def strands_polydata(strands, colour=(92, 58, 36), max_strands: int = MAX_STRAND
 
 
 def add_hair_shading(data: pv.PolyData, strands, chosen, drawn_offsets, index, base,
-                     seed: int = 0) -> None:
+                     seed: int = 0, shadow=None) -> None:
     """Give drawn strands the point arrays of the hair shading.
 
     Parameters
@@ -173,6 +183,8 @@ def add_hair_shading(data: pv.PolyData, strands, chosen, drawn_offsets, index, b
     base : (M', 3) float32, sRGB 0-255
     seed : int
         Seed of the per-strand jitter (the previews use 0).
+    shadow : (M,) float32, optional
+        :func:`hairstudio.render.hair_view.self_shadow` of ``strands.points``.
     """
     counts = np.diff(drawn_offsets)
     brightness, tint, shift = strand_jitter(len(strands.offsets) - 1, seed)
@@ -181,9 +193,10 @@ def add_hair_shading(data: pv.PolyData, strands, chosen, drawn_offsets, index, b
     data.point_data["rgb"] = rgb
     points = np.ascontiguousarray(data.points, dtype=np.float32)
     data.point_data["hair_tangent"] = hair_view.vertex_tangents(points, drawn_offsets)
-    shadow = hair_view.self_shadow(np.asarray(strands.points))[index]
+    if shadow is None:
+        shadow = hair_view.self_shadow(np.asarray(strands.points))
     data.point_data["hair_shade"] = np.stack(
-        [shadow, hair_view.root_shade(drawn_offsets),
+        [shadow[index], hair_view.root_shade(drawn_offsets),
          np.repeat(shift[chosen], counts).astype(np.float32)], axis=1).astype(np.float32)
 
 
@@ -276,10 +289,19 @@ def is_mesh(value) -> bool:
 
 def _strands_layers(strands, context: Context, name: str = "strands",
                     vertex_colors=None) -> list[Layer]:
+    style = {"scalars": "rgb", "rgb": True, "line_width": 1.0, "lighting": False}
+    if not context.hair_shading:
+        data = strands_polydata(strands, context.hair_colour, vertex_colors=vertex_colors)
+        return [Layer(name, data, style)]
+    shadow = hair_view.self_shadow(np.asarray(strands.points))
     data = strands_polydata(strands, context.hair_colour, vertex_colors=vertex_colors,
-                            hair=context.hair_shading)
-    return [Layer(name, data, {"scalars": "rgb", "rgb": True, "line_width": 1.0,
-                               "lighting": False}, hair=context.hair_shading)]
+                            hair=True, shadow=shadow)
+    if len(strands) <= MAX_STRANDS and strands.n_points <= 2 * MAX_POINTS:
+        return [Layer(name, data, style, hair=True)]
+    still = strands_polydata(strands, context.hair_colour, MAX_STILL_STRANDS, MAX_STILL_POINTS,
+                             vertex_colors=vertex_colors, hair=True, shadow=shadow)
+    return [Layer(name, data, style, hair=True, detail="moving"),
+            Layer(f"{name} (all)", still, style, hair=True, detail="still")]
 
 
 def _surface_of(value, context: Context):

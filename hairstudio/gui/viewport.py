@@ -82,10 +82,8 @@ class Viewport(QWidget):
         self._turntable_timer.timeout.connect(self._turntable_step)
         self._turntable: list = []
         self.turntable_steps_shown = 0
-        # The hair shader reads the camera's rotation: set it before every frame.
-        self.plotter.renderer.AddObserver(
-            "StartEvent", lambda *_: hair_actor.update_view(self._hair_actors,
-                                                            self.plotter.renderer.GetActiveCamera()))
+        self._detail: dict = {"moving": [], "still": []}
+        self.plotter.renderer.AddObserver("StartEvent", lambda *_: self._before_frame())
         self._set_anti_aliasing(hair_shading)
         session.selection_changed.connect(lambda node: self.refresh())
         session.result_ready.connect(self._on_result)
@@ -158,6 +156,25 @@ class Viewport(QWidget):
             self._caption.SetText(2, text)  # 2: the upper left corner
         self.caption = text
 
+    @property
+    def camera_moving(self) -> bool:
+        """The camera is being turned: VTK's interactor raises the render window's desired
+        update rate while a mouse drags the view (as it does for VTK's level-of-detail
+        actors); the turntable counts too."""
+        return (self.plotter.render_window.GetDesiredUpdateRate() > 1.0
+                or self._turntable_timer.isActive())
+
+    def _before_frame(self) -> None:
+        # The hair shader reads the camera's rotation; many strands draw a subset while the
+        # camera moves and all of them when it is still.
+        hair_actor.update_view(self._hair_actors, self.plotter.renderer.GetActiveCamera())
+        if self._detail["moving"]:
+            moving = self.camera_moving
+            for actor in self._detail["moving"]:
+                actor.SetVisibility(moving)
+            for actor in self._detail["still"]:
+                actor.SetVisibility(not moving)
+
     def set_hair_shading(self, on: bool) -> None:
         """Light strands as hair (True) or draw them in flat per-strand shades (False)."""
         if on == self.hair_shading:
@@ -179,6 +196,7 @@ class Viewport(QWidget):
             self.plotter.remove_actor(actor, render=False)
         self._actors, self._hair_actors = [], []
         self._drawn = []
+        self._detail = {"moving": [], "still": []}
         for layer in layers:
             style = dict(layer.style)
             if layer.texture is not None:
@@ -191,6 +209,8 @@ class Viewport(QWidget):
                 self.plotter.add_actor(actor, reset_camera=False, render=False)
                 self._hair_actors.append(actor)
                 self._actors.append(actor)
+                if layer.detail in self._detail:
+                    self._detail[layer.detail].append(actor)
                 continue
             self._actors.append(self.plotter.add_mesh(layer.data, reset_camera=False,
                                                       render=False, **style))
@@ -273,6 +293,7 @@ class Viewport(QWidget):
         if self._turntable_timer.isActive() or self._turntable:
             self._turntable_timer.stop()
             self._turntable = []
+            self.request_render()  # all the strands again
             self.turntable_finished.emit()
 
     def _turntable_step(self) -> None:

@@ -3,7 +3,8 @@ orientation maps and shaded previews of strands; UV rasterization.
 
 Hot loops are numba kernels (:mod:`hairstudio.render.raster`); triangles use a crack-free,
 winding-independent coverage rule, strands are drawn as capsules of a given pixel width.
-Colours are sRGB triples of 0-255 values.
+Colours are sRGB triples of 0-255 values. :mod:`hairstudio.render.hair_view` holds the
+same hair model for the window's OpenGL view (per-vertex inputs and GLSL; no GL calls).
 """
 
 from hairstudio.render.mesh_render import (

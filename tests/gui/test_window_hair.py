@@ -56,41 +56,66 @@ def save_shot(viewport, name: str) -> None:
         write_png(os.path.join(folder, name), viewport.screenshot())
 
 
-def frame_times(viewport, frames: int = FRAMES) -> dict:
-    """Wall and CPU milliseconds per frame while the camera turns by 360 / frames degrees."""
+def timed_frames(viewport, frames: int, turn: float) -> tuple[list, list]:
+    """Seconds of wall and CPU time of each of ``frames`` frames, turning ``turn`` degrees."""
     camera = viewport.plotter.renderer.GetActiveCamera()
-    viewport.plotter.render()  # shaders compiled, buffers uploaded
     wall, cpu = [], []
     for _ in range(frames):
-        camera.Azimuth(360 / frames)
+        camera.Azimuth(turn)
         start, start_cpu = time.perf_counter(), time.process_time()
         viewport.plotter.render()
         wall.append(time.perf_counter() - start)
         cpu.append(time.process_time() - start_cpu)
-    return {"wall_ms": round(1000 * float(np.median(wall)), 1),
-            "wall_max_ms": round(1000 * float(np.max(wall)), 1),
-            "cpu_ms": round(1000 * float(np.median(cpu)), 1)}
+    return wall, cpu
+
+
+def frame_times(viewport, frames: int = FRAMES) -> dict:
+    """Milliseconds per frame (median wall, worst wall, median CPU of this process, which
+    holds llvmpipe's threads) while the camera turns by 360 / frames degrees as a mouse
+    drag turns it (the render window's desired update rate raised), and of a still frame
+    after."""
+    window = viewport.plotter.render_window
+    viewport.plotter.render()  # shaders compiled, buffers uploaded
+    window.SetDesiredUpdateRate(15.0)  # what VTK's interactor sets while a drag lasts
+    try:
+        viewport.plotter.render()
+        wall, cpu = timed_frames(viewport, frames, 360 / frames)
+    finally:
+        window.SetDesiredUpdateRate(0.0001)
+    viewport.plotter.render()
+    still_wall, still_cpu = timed_frames(viewport, 3, 0.0)
+    ms = lambda values, f=np.median: round(1000 * float(f(values)), 1)  # noqa: E731
+    return {"wall_ms": ms(wall), "wall_max_ms": ms(wall, np.max), "cpu_ms": ms(cpu),
+            "still_wall_ms": ms(still_wall), "still_cpu_ms": ms(still_cpu)}
 
 
 @pytest.mark.parametrize("count", [3000, 30000])
 def test_frame_time_of_shaded_hair(window, count):
+    """Frames while the camera turns: flat, hair-shaded without and with anti-aliasing."""
     viewport = window.viewport
     hair = sample_hair(count)
     numbers = {}
-    for shading in (False, True):
-        viewport.set_hair_shading(shading)
+    for mode in ("flat", "hair_no_aa", "hair"):
+        viewport.set_hair_shading(mode != "flat")
         started = time.perf_counter()
         show(viewport, hair)
-        numbers["draw_s" if shading else "flat_draw_s"] = round(time.perf_counter() - started, 2)
+        numbers[f"{mode}_draw_s"] = round(time.perf_counter() - started, 2)
+        if mode == "hair_no_aa":
+            viewport.plotter.disable_anti_aliasing()
         times = frame_times(viewport)
-        save_shot(viewport, f"hair-{count}-{'shaded' if shading else 'flat'}.png")
-        numbers.update({(k if shading else f"flat_{k}"): v for k, v in times.items()})
-    data = viewport._drawn[0]
-    numbers.update(strands=count, drawn_strands=data.n_lines, drawn_points=data.n_points,
+        if mode == "hair_no_aa":
+            viewport.plotter.enable_anti_aliasing("fxaa")
+        save_shot(viewport, f"hair-{count}-{mode}.png")
+        numbers.update({f"{mode}_{k}": v for k, v in times.items()})
+    drawn = viewport._drawn
+    numbers.update(strands=count, drawn_strands=[d.n_lines for d in drawn],
+                   drawn_points=[d.n_points for d in drawn],
                    load=round(os.getloadavg()[0], 2), size=list(viewport.plotter.window_size))
     report(f"hair_frame_time_{count}", **numbers)
     # Goal: 100 ms a frame at 3,000 strands on an idle machine; a shared one is slower.
-    assert numbers["wall_ms"] < 1000
+    assert numbers["hair_wall_ms"] < 1000
+    if count > layers.MAX_STRANDS:  # all the strands when still, a subset while moving
+        assert drawn[0].n_lines == layers.MAX_STRANDS and drawn[1].n_lines == count
 
 
 def test_the_toggle_switches_to_flat_shades_and_is_remembered(window):
