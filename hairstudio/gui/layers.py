@@ -109,16 +109,15 @@ def mesh_polydata(mesh) -> pv.PolyData:
 
 def strands_polydata(strands, colour=(92, 58, 36), max_strands: int = MAX_STRANDS,
                      max_points: int = MAX_POINTS, seed: int = 0,
-                     vertex_colors=None, hair: bool = False, shadow=None) -> pv.PolyData:
+                     vertex_colors=None, hair: bool = False) -> pv.PolyData:
     """Strands-like (``points``, ``offsets``) as poly-lines with per-strand shades of ``colour``
     (or of ``vertex_colors``, (M, 3) sRGB 0-255, the hair's own colour at every vertex).
 
     At most ``max_strands`` strands (a fixed random subset) and about ``max_points`` points
     (every k-th point of each strand, its tip kept) are drawn: software GL draws each frame
     on the GUI thread, and the window must stay responsive. With ``hair`` the point data
-    also holds what the hair shading needs (:func:`add_hair_shading`; ``shadow``, its
-    self-shadow of every point, when already known) and the shades are the previews'
-    per-strand jitter instead of the flat view's lighter tips.
+    also holds what the hair shading needs (:func:`add_hair_shading`) and the shades are the
+    previews' per-strand jitter instead of the flat view's lighter tips.
     """
     points = np.asarray(strands.points, dtype=np.float32)
     offsets = np.asarray(strands.offsets, dtype=np.int64)
@@ -152,7 +151,7 @@ def strands_polydata(strands, colour=(92, 58, 36), max_strands: int = MAX_STRAND
             if vertex_colors is None else np.asarray(vertex_colors, dtype=np.float32)[index])
     if hair:
         drawn = np.concatenate([[0], np.cumsum(per_strand)]).astype(np.int64)
-        add_hair_shading(data, strands, chosen[keep], drawn, index, base, seed, shadow)
+        add_hair_shading(data, strands, chosen[keep], drawn, index, base, seed)
         return data
     # Per-strand brightness and lighter tips: separate strands read as hair, not as a blob.
     shade = np.repeat(rng.uniform(0.6, 1.12, len(starts)), per_strand)
@@ -162,7 +161,7 @@ def strands_polydata(strands, colour=(92, 58, 36), max_strands: int = MAX_STRAND
 
 
 def add_hair_shading(data: pv.PolyData, strands, chosen, drawn_offsets, index, base,
-                     seed: int = 0, shadow=None) -> None:
+                     seed: int = 0) -> None:
     """Give drawn strands the point arrays of the hair shading.
 
     Parameters
@@ -183,8 +182,6 @@ def add_hair_shading(data: pv.PolyData, strands, chosen, drawn_offsets, index, b
     base : (M', 3) float32, sRGB 0-255
     seed : int
         Seed of the per-strand jitter (the previews use 0).
-    shadow : (M,) float32, optional
-        :func:`hairstudio.render.hair_view.self_shadow` of ``strands.points``.
     """
     counts = np.diff(drawn_offsets)
     brightness, tint, shift = strand_jitter(len(strands.offsets) - 1, seed)
@@ -193,10 +190,9 @@ def add_hair_shading(data: pv.PolyData, strands, chosen, drawn_offsets, index, b
     data.point_data["rgb"] = rgb
     points = np.ascontiguousarray(data.points, dtype=np.float32)
     data.point_data["hair_tangent"] = hair_view.vertex_tangents(points, drawn_offsets)
-    if shadow is None:
-        shadow = hair_view.self_shadow(np.asarray(strands.points))
+    shadow = hair_view.self_shadow(np.asarray(strands.points), query=points)
     data.point_data["hair_shade"] = np.stack(
-        [shadow[index], hair_view.root_shade(drawn_offsets),
+        [shadow, hair_view.root_shade(drawn_offsets),
          np.repeat(shift[chosen], counts).astype(np.float32)], axis=1).astype(np.float32)
 
 
@@ -293,13 +289,12 @@ def _strands_layers(strands, context: Context, name: str = "strands",
     if not context.hair_shading:
         data = strands_polydata(strands, context.hair_colour, vertex_colors=vertex_colors)
         return [Layer(name, data, style)]
-    shadow = hair_view.self_shadow(np.asarray(strands.points))
     data = strands_polydata(strands, context.hair_colour, vertex_colors=vertex_colors,
-                            hair=True, shadow=shadow)
+                            hair=True)
     if len(strands) <= MAX_STRANDS and strands.n_points <= 2 * MAX_POINTS:
         return [Layer(name, data, style, hair=True)]
     still = strands_polydata(strands, context.hair_colour, MAX_STILL_STRANDS, MAX_STILL_POINTS,
-                             vertex_colors=vertex_colors, hair=True, shadow=shadow)
+                             vertex_colors=vertex_colors, hair=True)
     return [Layer(name, data, style, hair=True, detail="moving"),
             Layer(f"{name} (all)", still, style, hair=True, detail="still")]
 

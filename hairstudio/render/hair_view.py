@@ -5,7 +5,7 @@ the window's hair and the software previews (:func:`~.strand_render.render_stran
 share one model: Kajiya-Kay with the previews' lobes (:data:`~.strand_render.HAIR_LOBES`),
 light and per-strand jitter, in linear light.
 
-- :func:`vertex_tangents`: the unit tangent at every vertex (numba).
+- :func:`vertex_tangents`: the unit tangent at every vertex.
 - :func:`self_shadow`: a view-independent self-shadow per vertex: how deep the vertex lies
   under the hair's outer surface (a distance transform of the voxelized hair); with
   :func:`root_shade`, the previews' darker roots. Computed once per result; the camera can
@@ -23,7 +23,6 @@ the viewer (VTK's view coordinates).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
 from scipy import ndimage
 
 from hairstudio.render.strand_render import HAIR_LOBES
@@ -32,10 +31,13 @@ from hairstudio.render.strand_render import HAIR_LOBES
 #: :func:`~.mesh_render.default_light` places it for the previews.
 LIGHT_VIEW = np.array([-0.35, 0.6, 1.0]) / np.linalg.norm([-0.35, 0.6, 1.0])
 #: Voxel of the hair volume whose depth gives the self-shadow, metres.
-SHADOW_VOXEL = 0.003
+SHADOW_VOXEL = 0.004
 #: Depth under the hair's surface at which the self-shadow saturates, metres (on the sample,
 #: half the strand vertices lie 5.5 mm deep or more, a tenth 1 cm).
 SHADOW_DEPTH = 0.012
+#: Most points that make the hair's volume (more are thinned evenly: the blur closes the
+#: gaps; 2.7 million points at ``full`` would cost a second to voxelize).
+VOLUME_POINTS = 300_000
 #: Share of a blurred voxel's neighbourhood that strands must fill for it to be inside.
 SOLID_FRACTION = 0.15
 #: Darkest self-shadow (a vertex ``SHADOW_DEPTH`` or deeper under the hair's surface), as
@@ -55,9 +57,11 @@ TANGENT_ATTRIBUTE = "hairTangentMC"
 SHADE_ATTRIBUTE = "hairShadeMC"
 
 
-@njit(cache=True, parallel=True)
-def vertex_tangents(points, offsets):
+def vertex_tangents(points, offsets) -> np.ndarray:
     """Unit tangent at every strand vertex, root to tip.
+
+    Vectorised numpy, not numba: the window calls it on the GUI thread, where a first-call
+    compilation would freeze it for seconds.
 
     Parameters
     ----------
@@ -71,65 +75,75 @@ def vertex_tangents(points, offsets):
         The mean of the unit directions of the segments on either side of the vertex (the
         end segment's at roots and tips); zero for a strand of one vertex.
     """
-    out = np.zeros((points.shape[0], 3), np.float32)
-    for strand in prange(offsets.shape[0] - 1):
-        first, end = offsets[strand], offsets[strand + 1]
-        for k in range(first, end):
-            tx = ty = tz = 0.0
-            for a, b in ((k - 1, k), (k, k + 1)):
-                if a < first or b >= end:
-                    continue
-                dx = np.float64(points[b, 0]) - points[a, 0]
-                dy = np.float64(points[b, 1]) - points[a, 1]
-                dz = np.float64(points[b, 2]) - points[a, 2]
-                length = np.sqrt(dx * dx + dy * dy + dz * dz)
-                if length > 1e-12:
-                    tx += dx / length
-                    ty += dy / length
-                    tz += dz / length
-            length = np.sqrt(tx * tx + ty * ty + tz * tz)
-            if length > 1e-12:
-                out[k, 0] = tx / length
-                out[k, 1] = ty / length
-                out[k, 2] = tz / length
-    return out
+    points = np.asarray(points, np.float32).reshape(-1, 3)
+    offsets = np.asarray(offsets, np.int64)
+    tangents = np.zeros_like(points)
+    if len(points) < 2:
+        return tangents
+    delta = points[1:] - points[:-1]
+    length = np.linalg.norm(delta, axis=1, keepdims=True)
+    unit = np.where(length > 1e-12, delta / np.maximum(length, 1e-12), 0.0)
+    # Segment k joins points k and k + 1; none joins a strand's tip to the next root.
+    within = np.ones(len(delta), bool)
+    ends = offsets[1:-1] - 1
+    within[ends[(ends >= 0) & (ends < len(delta))]] = False
+    unit[~within] = 0.0
+    tangents[:-1] += unit
+    tangents[1:] += unit
+    norm = np.linalg.norm(tangents, axis=1, keepdims=True)
+    return np.where(norm > 1e-12, tangents / np.maximum(norm, 1e-12), 0.0).astype(np.float32)
 
 
-def surface_depth(points, voxel: float = SHADOW_VOXEL) -> np.ndarray:
-    """How deep each point lies inside the hair: metres to the outside of the hair volume.
+def surface_depth(points, voxel: float = SHADOW_VOXEL, query=None) -> np.ndarray:
+    """How deep points lie inside the hair: metres to the outside of the hair volume.
 
-    The volume is the voxels holding a point, blurred (Gaussian, one voxel) and kept where
-    the blur reaches :data:`SOLID_FRACTION`, its enclosed holes filled: strands a few
-    millimetres apart make one volume, not a sponge. The depth is the Euclidean distance
-    transform's, read at the point's voxel, less one voxel (the outermost layer is at 0).
+    The volume is the voxels holding one of ``points`` (at most :data:`VOLUME_POINTS` of
+    them, evenly taken), blurred (Gaussian, one voxel) and kept where the blur reaches
+    :data:`SOLID_FRACTION`, its enclosed holes filled: strands a few millimetres apart make
+    one volume, not a sponge. The depth is the chamfer distance transform's (chessboard
+    metric, an eighth of the Euclidean one's time), read at each query point's voxel, less
+    one voxel (the outermost layer is at 0).
 
     Parameters
     ----------
     points : (M, 3) float, metres
+        The hair.
     voxel : float
         Metres.
+    query : (Q, 3) float, metres, optional
+        Where to read the depth; default ``points``.
 
     Returns
     -------
-    (M,) float32, metres (0 on the outermost layer)
+    (Q,) float32, metres (0 on the outermost layer)
     """
-    points = np.asarray(points, np.float64).reshape(-1, 3)
-    if not len(points):
-        return np.zeros(0, np.float32)
-    low = points.min(axis=0) - 3 * voxel
-    cells = np.floor((points - low) / voxel).astype(np.int64)
+    points = np.asarray(points, np.float32).reshape(-1, 3)
+    query = points if query is None else np.asarray(query, np.float32).reshape(-1, 3)
+    if not len(points) or not len(query):
+        return np.zeros(len(query), np.float32)
+    volume = points[::max(1, -(-len(points) // VOLUME_POINTS))]
+    low = volume.min(axis=0) - 3 * voxel
+    cells = ((volume - low) / voxel).astype(np.int32)
     shape = tuple(cells.max(axis=0) + 4)
     occupied = np.zeros(shape, np.float32)
     occupied[cells[:, 0], cells[:, 1], cells[:, 2]] = 1.0
-    solid = ndimage.binary_fill_holes(ndimage.gaussian_filter(occupied, 1.0) >= SOLID_FRACTION)
-    depth = ndimage.distance_transform_edt(solid) * voxel
+    solid = ndimage.gaussian_filter(occupied, 1.0) >= SOLID_FRACTION
+    # Holes: the empty components that do not touch the border.
+    labels, count = ndimage.label(~solid)
+    outside = np.zeros(count + 1, bool)
+    for face in (labels[[0, -1]], labels[:, [0, -1]], labels[:, :, [0, -1]]):
+        outside[face.ravel()] = True
+    outside[0] = False  # label 0: the solid voxels themselves
+    solid = ~outside[labels]
+    depth = ndimage.distance_transform_cdt(solid, metric="chessboard").astype(np.float32)
+    at = np.clip(((query - low) / voxel).astype(np.int32), 0, np.array(shape) - 1)
     # The outermost voxels are at distance one voxel: call that the surface.
-    return np.maximum(depth[cells[:, 0], cells[:, 1], cells[:, 2]] - voxel, 0.0).astype(np.float32)
+    return (np.maximum(depth[at[:, 0], at[:, 1], at[:, 2]] - 1.0, 0.0) * voxel).astype(np.float32)
 
 
-def self_shadow(points, voxel: float = SHADOW_VOXEL,
-                shadow_depth: float = SHADOW_DEPTH) -> np.ndarray:
-    """Per-vertex brightness from the hair's volume: 1 on the outside, darker inside.
+def self_shadow(points, voxel: float = SHADOW_VOXEL, shadow_depth: float = SHADOW_DEPTH,
+                query=None) -> np.ndarray:
+    """Per-point brightness from the hair's volume: 1 on the outside, darker inside.
 
     ``1 - SHADOW_STRENGTH * min(depth / shadow_depth, 1)`` with ``depth`` from
     :func:`surface_depth`: strands seen through gaps in the outer layer are darker, as the
@@ -139,14 +153,17 @@ def self_shadow(points, voxel: float = SHADOW_VOXEL,
     Parameters
     ----------
     points : (M, 3) float, metres
+        The hair.
     voxel, shadow_depth : float
         Metres.
+    query : (Q, 3) float, metres, optional
+        The points to shade; default ``points``.
 
     Returns
     -------
-    (M,) float32 in [1 - SHADOW_STRENGTH, 1]
+    (Q,) float32 in [1 - SHADOW_STRENGTH, 1]
     """
-    depth = surface_depth(points, voxel)
+    depth = surface_depth(points, voxel, query)
     return (1.0 - SHADOW_STRENGTH * np.minimum(depth / shadow_depth, 1.0)).astype(np.float32)
 
 

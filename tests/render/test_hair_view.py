@@ -20,8 +20,9 @@ def test_the_self_shadow_darkens_the_inside_of_the_hair():
     points = rng.uniform(-0.05, 0.05, (40000, 3))  # a dense 10 cm cube of hair
     shade = hair_view.self_shadow(points)
     radius = np.abs(points).max(axis=1)
-    outside, inside = shade[radius > 0.047], shade[radius < 0.02]
-    assert outside.mean() > 0.9
+    outside, middle, inside = shade[radius > 0.047], shade[(radius > 0.035) & (radius < 0.04)], \
+        shade[radius < 0.02]
+    assert outside.mean() > 0.8 and outside.mean() > middle.mean() > inside.mean()
     assert np.allclose(inside, 1 - hair_view.SHADOW_STRENGTH)
     assert shade.min() >= 1 - hair_view.SHADOW_STRENGTH - 1e-6 and shade.max() <= 1
 
