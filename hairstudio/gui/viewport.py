@@ -293,7 +293,8 @@ class Viewport(QWidget):
         if self._turntable_timer.isActive() or self._turntable:
             self._turntable_timer.stop()
             self._turntable = []
-            self.request_render()  # all the strands again
+            if not getattr(self.plotter, "_closed", False):
+                self.request_render()  # all the strands again
             self.turntable_finished.emit()
 
     def _turntable_step(self) -> None:
@@ -327,5 +328,5 @@ class Viewport(QWidget):
         return np.asarray(self.plotter.screenshot(return_img=True))[..., :3]
 
     def close(self) -> None:
-        self._turntable_timer.stop()
+        self.stop_turntable()
         self.plotter.close()

@@ -71,7 +71,7 @@ class WindowFuzzer:
             (5, self.edit_param), (2, self.run_all), (2, self.run_to_here), (2, self.cancel),
             (3, self.undo_redo_burst), (1, self.switch_preset), (1, self.save),
             (1, self.open_saved), (1, self.export), (3, self.switch_view), (3, self.select_stage),
-            (1, self.toggle_auto_run),
+            (1, self.toggle_auto_run), (1, self.hair_view),
         ]
 
     # --- driving ---------------------------------------------------------------------
@@ -332,10 +332,18 @@ class WindowFuzzer:
         session = self.window.session
         session.auto_run = not session.auto_run
 
+    def hair_view(self) -> None:
+        """View > Hair shading or View > Turntable (on or off), as the keys L and T do."""
+        action = self.random.choice((self.window.hair_shading_action, self.window.turntable_action))
+        action.trigger()
+
     def _finish(self) -> None:
         """Stop the work, back to a calm window for the next user of it."""
         session = self.window.session
         session.auto_run = True
+        self.window.set_turntable(False)
+        if not self.window.hair_shading_action.isChecked():
+            self.window.hair_shading_action.trigger()
         if session.preset != "preview":
             self.window.preset_box.setCurrentText("preview")
         session.cancel()
