@@ -37,6 +37,7 @@ def main() -> int:
         end = time.monotonic() + seconds
         while not condition() and time.monotonic() < end:
             qt.processEvents(QEventLoop.ProcessEventsFlag.AllEvents, 50)
+            time.sleep(0.01)  # processEvents returns at once when nothing is pending
         return condition()
 
     state = AppState(tempfile.mkdtemp(prefix="hairstudio-shot-"))

@@ -60,8 +60,8 @@ SHADE_ATTRIBUTE = "hairShadeMC"
 def vertex_tangents(points, offsets) -> np.ndarray:
     """Unit tangent at every strand vertex, root to tip.
 
-    Vectorised numpy, not numba: the window calls it on the GUI thread, where a first-call
-    compilation would freeze it for seconds.
+    Vectorised numpy, not a JIT kernel: the window calls it on the GUI thread, where a
+    first-call compilation would freeze it for seconds.
 
     Parameters
     ----------
