@@ -75,7 +75,9 @@ def preset_params(preset: str) -> dict:
                                finest_spacing=0.00175 if full else 0.007),
         "synthesize": SynthesizeParams(iterations=(20, 10, 5, 2) if full else (4, 2, 1)),
         "orient": OrientParams(),
-        "field": FieldParams(spacing=0.0025 if full else 0.004),
+        # A lighter scalp-normal pull on the finer grid: strands lie closer to the scalp, as
+        # real hair does (issue 13: F1 at 2 mm 0.36 -> 0.42 on the sample at full).
+        "field": FieldParams(spacing=0.0025 if full else 0.004, scalp_weight=0.1 if full else 0.2),
         "guides": GuidesParams(count=2500 if full else 1000, step=0.0025 if full else 0.004),
         "grow": GrowParams(strand_count=30_000 if full else 3_000, step=0.0025 if full else 0.004),
         "refine": RefineParams(),

@@ -43,8 +43,10 @@ class FieldParams:
         Voxel edge, metres.
     surface_weight : float, default: 1.0
         Weight of the direction-texture constraints (times their confidence).
-    scalp_weight : float, default: 0.5
-        Weight of the scalp-normal constraints.
+    scalp_weight : float, default: 0.2
+        Weight of the scalp-normal constraints. Heavier pushes the strands straight out of
+        the scalp, away from where hair lies (0.5 -> 0.2 at 4 mm voxels: held-out F1 at
+        4 mm 0.73 -> 0.78 on the short case); 0 leaves them flat on it.
     min_confidence : float, default: 0.05
         Texels below this confidence constrain nothing.
     solver_iterations : int, default: 300
@@ -65,7 +67,7 @@ class FieldParams:
     method: str = "paper"
     spacing: float = 0.0025
     surface_weight: float = 1.0
-    scalp_weight: float = 0.5
+    scalp_weight: float = 0.2
     min_confidence: float = 0.05
     solver_iterations: int = 300
     grow_voxels: int = 2
