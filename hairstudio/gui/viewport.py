@@ -83,6 +83,8 @@ class Viewport(QWidget):
         self._turntable: list = []
         self.turntable_steps_shown = 0
         self._detail: dict = {"moving": [], "still": []}
+        #: Smooth moving frames too (FXAA; they are drawn without by default).
+        self.camera_moving_fxaa = False
         self.plotter.renderer.AddObserver("StartEvent", lambda *_: self._before_frame())
         self._set_anti_aliasing(hair_shading)
         session.selection_changed.connect(lambda node: self.refresh())
@@ -166,10 +168,13 @@ class Viewport(QWidget):
 
     def _before_frame(self) -> None:
         # The hair shader reads the camera's rotation; many strands draw a subset while the
-        # camera moves and all of them when it is still.
+        # camera moves and all of them when it is still; FXAA smooths the still frames (a
+        # third of a moving frame's time under software GL).
         hair_actor.update_view(self._hair_actors, self.plotter.renderer.GetActiveCamera())
+        moving = self.camera_moving
+        if self.hair_shading:
+            self.plotter.renderer.SetUseFXAA(not moving or self.camera_moving_fxaa)
         if self._detail["moving"]:
-            moving = self.camera_moving
             for actor in self._detail["moving"]:
                 actor.SetVisibility(moving)
             for actor in self._detail["still"]:

@@ -91,20 +91,20 @@ def frame_times(viewport, frames: int = FRAMES) -> dict:
 
 @pytest.mark.parametrize("count", [3000, 30000])
 def test_frame_time_of_shaded_hair(window, count):
-    """Frames while the camera turns: flat, hair-shaded without and with anti-aliasing."""
+    """Frames while the camera turns and still: flat, hair-shaded (FXAA on the still
+    frames), and hair-shaded with FXAA on every frame."""
     viewport = window.viewport
     hair = sample_hair(count)
     numbers = {}
-    for mode in ("flat", "hair_no_aa", "hair"):
+    for mode in ("flat", "hair_fxaa", "hair"):
         viewport.set_hair_shading(mode != "flat")
         started = time.perf_counter()
         show(viewport, hair)
         numbers[f"{mode}_draw_s"] = round(time.perf_counter() - started, 2)
-        if mode == "hair_no_aa":
-            viewport.plotter.disable_anti_aliasing()
+        if mode == "hair_fxaa":  # FXAA on moving frames too (the view smooths still ones)
+            viewport.camera_moving_fxaa = True
         times = frame_times(viewport)
-        if mode == "hair_no_aa":
-            viewport.plotter.enable_anti_aliasing("fxaa")
+        viewport.camera_moving_fxaa = False
         save_shot(viewport, f"hair-{count}-{mode}.png")
         numbers.update({f"{mode}_{k}": v for k, v in times.items()})
     drawn = viewport._drawn
