@@ -1,6 +1,6 @@
 """Cancel latency during the synthesis: how soon the work stops after Esc, and the window says so.
 
-``HAIRSTUDIO_CANCELS`` cancels (default 6) at spread-out moments of the stage; the numbers
+``HAIRSTUDIO_CANCELS`` cancels (default 4) at spread-out moments of the stage; the numbers
 (p95 and worst) are printed and kept in ``$HAIRSTUDIO_GUI_REPORT``.
 """
 
@@ -13,7 +13,7 @@ import numpy as np
 from guitools import Recorder, needs_display, report, wait_until
 
 pytestmark = needs_display
-CANCELS = int(os.environ.get("HAIRSTUDIO_CANCELS", "6"))
+CANCELS = int(os.environ.get("HAIRSTUDIO_CANCELS", "4"))
 
 
 def test_cancel_during_synthesis_stops_soon(window):

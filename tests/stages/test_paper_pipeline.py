@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hairstudio.cli import main
-from hairstudio.core.pipeline import drain
+from hairstudio.core.pipeline import Pipeline, ResultCache, drain
 from hairstudio.head import HeadModel
 from hairstudio.io.cameras_file import read_cameras
 from hairstudio.io.strand_formats import read_data
@@ -43,8 +43,13 @@ def test_every_strand_stays_inside_every_input_mask(preview_run):
 
 @pytest.fixture(scope="module")
 def small_pipeline(small_sample):
-    """The small sample's pipeline at preview (visual hull, 400 strands), by strands method."""
+    """The small sample's pipeline at preview (visual hull, 400 strands), by strands method.
+
+    One pipeline (one result cache) for every build: the nodes before the strands are
+    computed once for the module, as the window's session does when a parameter changes.
+    """
     capture, head = load_inputs(small_sample / "cameras.json")
+    shared = Pipeline(ResultCache(64))
 
     def build(method, **changes):
         overrides = strands_method_overrides(method)
@@ -54,7 +59,7 @@ def small_pipeline(small_sample):
         overrides["guides"]["count"] = 200
         for node, values in changes.items():
             overrides[node].update(values)
-        return build_pipeline(capture, head, "preview", overrides)
+        return build_pipeline(capture, head, "preview", overrides, pipeline=shared)
 
     return build, head
 
