@@ -85,8 +85,9 @@ def bench_preset(preset: str, out_dir: Path) -> dict:
         reconstruction = run_pipeline(pipeline, on_event)
         write_started, write_cpu = time.perf_counter(), time.process_time()
         sampler.reset()
-        report = make_report(reconstruction, capture, head, preset, time.perf_counter() - started, {})
-        write_outputs(out_dir, reconstruction, capture, head, report)
+        report = write_outputs(out_dir, reconstruction, capture, head,
+                               lambda: make_report(reconstruction, capture, head, preset,
+                                                   time.perf_counter() - started, {}))
         peaks["export"] = max(sampler.peak, sampler.rss())
         seconds = dict(reconstruction.seconds)
         seconds["load"] = load_seconds

@@ -11,6 +11,7 @@ import os
 import shutil
 import time
 import tracemalloc
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -22,16 +23,15 @@ from hairstudio.core.errors import InputError, warn_input
 from hairstudio.core.pipeline import StageEvent
 from hairstudio.eval.consistency import mask_consistency
 from hairstudio.eval.masks import STRAND_WIDTH_PX, mask_iou, visible_hair_mask
-from hairstudio.render import render_mesh_mask
+from hairstudio.render import rasterize_mesh
 from hairstudio.render.compare import compare_sheet
-from hairstudio.stages.shape.deform import mesh_mask_with_head
 from hairstudio.head import HeadModel
 from hairstudio.io.cameras_file import read_cameras
 from hairstudio.io.images import write_png
 from hairstudio.io.mesh_files import write_mesh
 from hairstudio.io.strand_formats import write_data, write_hair, write_obj, write_ply
 from hairstudio.io.strokes_file import FILE_NAME as STROKES_NAME, Strokes, read_strokes
-from hairstudio.render import rasterize_strands, render_strands_shaded, srgb_to_linear
+from hairstudio.render import rasterize_strands, render_strands_shaded, srgb_to_linear, strand_shading
 from hairstudio.usd_export import write_hair_usd
 from hairstudio.stages.graph import (COLOR_NODE, FINAL_NODE, STAGE_ORDER, build_pipeline, preset_params,
                                      strands_method_overrides)
@@ -56,6 +56,8 @@ class Reconstruction:
     peak_bytes: dict = field(default_factory=dict)
     _frames: dict = field(default_factory=dict, repr=False)
     _visible_masks: dict = field(default_factory=dict, repr=False)
+    _mesh_frames: dict = field(default_factory=dict, repr=False)
+    _segments: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def strands(self):
@@ -66,25 +68,44 @@ class Reconstruction:
         """The final strands rasterized in ``view`` at the masks' strand width (a StrandRaster).
 
         Drawn once and kept, so that the report's mask IoU, ``compare.png`` and the previews
-        share it (at ``full`` each drawing of 2.7 million points costs about half a second);
-        :meth:`forget_frames` frees them.
+        share it (at ``full`` each drawing of 2.7 million points costs about a quarter of a
+        second); :meth:`forget_frames` frees them.
         """
         if view not in self._frames:
             camera = self.results["cameras"][view]
-            self._frames[view] = rasterize_strands(self.strands, camera, STRAND_WIDTH_PX)
+            if self._segments is None:
+                self._segments = self.strands.segments()
+            self._frames[view] = rasterize_strands(self.strands, camera, STRAND_WIDTH_PX,
+                                                   segments=self._segments)
         return self._frames[view]
 
+    def mesh_frame(self, name: str, mesh, view: str):
+        """``mesh`` rasterized in ``view`` (a MeshRaster), drawn once and kept under ``name``.
+
+        The head is drawn in every view by the report (its IoUs, the mask consistency), the
+        visible hair masks and the previews, G_DEF by the report and the consistency check:
+        each once per view with this.
+        """
+        key = (name, view)
+        if key not in self._mesh_frames:
+            self._mesh_frames[key] = rasterize_mesh(mesh, self.results["cameras"][view])
+        return self._mesh_frames[key]
+
     def forget_frames(self) -> None:
-        """Free the rasterizations :meth:`strand_frame` keeps."""
+        """Free the rasterizations :meth:`strand_frame` and :meth:`mesh_frame` keep."""
         self._frames.clear()
+        self._mesh_frames.clear()
+        self._segments = None
 
     def visible_mask(self, view: str, head) -> np.ndarray:
         """(H, W) bool: the hair mask a photo of the final strands would have in ``view``
         (computed once; the report's IoU and ``compare.png`` share it)."""
         if view not in self._visible_masks:
             camera = self.results["cameras"][view]
+            head_depth = self.mesh_frame("head", head.mesh, view).depth.astype(np.float32)
             self._visible_masks[view] = visible_hair_mask(self.strands, camera, head.mesh,
-                                                          frame=self.strand_frame(view))
+                                                          frame=self.strand_frame(view),
+                                                          head_depth=head_depth)
         return self._visible_masks[view]
 
     @property
@@ -170,15 +191,23 @@ def run_pipeline(pipeline, on_event: Callable[[StageEvent], None] | None = None,
     return Reconstruction(results, seconds, peaks)
 
 
-def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report: dict,
-                  obj: bool = False, usd_ascii: bool = False) -> None:
-    """Write the contract's outputs into ``out_dir``.
+def write_outputs(out_dir, reconstruction: Reconstruction, capture, head,
+                  report: dict | Callable[[], dict], obj: bool = False,
+                  usd_ascii: bool = False) -> dict:
+    """Write the contract's outputs into ``out_dir``; returns the report written.
 
     ``hair.usdc`` (``hair.usda`` with ``usd_ascii``), ``hair.data``, ``hair.hair``,
-    ``hair.ply``, and ``hair.obj`` only with ``obj``. Everything is written into a hidden
+    ``hair.ply``, and ``hair.obj`` only with ``obj``; ``shape.ply``, ``texture.png``, the
+    previews, ``compare.png`` and ``report.json``. Everything is written into a hidden
     staging folder first and moved into place at the end, ``report.json`` last, so a failed
-    run never leaves output that looks complete. (Writing the strand files in a second
-    thread while the previews are drawn was tried: no faster on two busy cores.)
+    run never leaves output that looks complete.
+
+    The files that do not need the strands drawn (the strand files, ``shape.ply``,
+    ``texture.png``) are written by a second thread while this one draws the strands for
+    the report and the pictures: the drawing kernels run without Python's lock, and the
+    writers spend most of their time in it too (copies, PNG compression, USD's crate
+    writer, ``fsync``). ``report`` may therefore be a function that makes the report
+    (:func:`make_report`), so that its drawings overlap the writing too.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -186,42 +215,72 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head, report
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir()
     try:
-        results = reconstruction.results
-        strands = reconstruction.strands
-        cameras = results["cameras"]
-        write_data(staging / "hair.data", strands)
-        colors = reconstruction.colors
-        write_hair(staging / "hair.hair", strands,
-                   colors=None if colors is None else srgb_to_linear(colors))
-        write_ply(staging / "hair.ply", strands, colors)
-        write_hair_usd(staging / ("hair.usda" if usd_ascii else "hair.usdc"), results, strands,
-                       head, colors)
-        if obj:
-            write_obj(staging / "hair.obj", strands)
-        write_mesh(staging / "shape.ply", results["clip"])
-        write_png(staging / "texture.png", results["synthesize"].color)
-        rows = []
-        for view in capture.views:
-            preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.mesh,
-                                            width_px=STRAND_WIDTH_PX, vertex_colors=colors,
-                                            frame=reconstruction.strand_frame(view.name))
-            write_png(staging / f"preview_{view.name}.png", preview)
-            rows.append((view.name, view.image, preview, results["segment"][view.name],
-                         reconstruction.visible_mask(view.name, head),
-                         report.get("views", {}).get(view.name, {}).get("iou")))
-        for name, camera in preview_cameras(cameras, head).items():
-            if name not in cameras:  # the sides no photo shows, drawn all the same
-                preview = render_strands_shaded(strands, camera, head_mesh=head.mesh,
-                                                width_px=STRAND_WIDTH_PX, vertex_colors=colors)
-                write_png(staging / f"preview_{name}.png", preview)
-        reconstruction.forget_frames()
-        write_png(staging / "compare.png", compare_sheet(rows))
-        (staging / "report.json").write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hairstudio-files") as pool:
+            files = pool.submit(_write_files, staging, reconstruction, head, obj, usd_ascii)
+            try:
+                if callable(report):
+                    report = report()
+                _write_pictures(staging, reconstruction, capture, head, report)
+                (staging / "report.json").write_text(json.dumps(report, indent=2) + "\n",
+                                                     encoding="utf-8")
+            finally:
+                reconstruction.forget_frames()
+                done = files.exception()  # waits; the pictures' error, if any, goes first
+        if done is not None:
+            raise done
         names = sorted(p.name for p in staging.iterdir() if p.name != "report.json") + ["report.json"]
         for name in names:
             os.replace(staging / name, out_dir / name)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+    return report
+
+
+def _write_files(staging: Path, reconstruction: Reconstruction, head, obj: bool,
+                 usd_ascii: bool) -> None:
+    """The strand files, ``shape.ply`` and ``texture.png`` into ``staging``."""
+    results = reconstruction.results
+    strands = reconstruction.strands
+    colors = reconstruction.colors
+    write_hair_usd(staging / ("hair.usda" if usd_ascii else "hair.usdc"), results, strands,
+                   head, colors)
+    write_data(staging / "hair.data", strands)
+    write_hair(staging / "hair.hair", strands,
+               colors=None if colors is None else srgb_to_linear(colors))
+    write_ply(staging / "hair.ply", strands, colors)
+    if obj:
+        write_obj(staging / "hair.obj", strands)
+    write_mesh(staging / "shape.ply", results["clip"])
+    write_png(staging / "texture.png", results["synthesize"].color)
+
+
+def _write_pictures(staging: Path, reconstruction: Reconstruction, capture, head,
+                    report: dict) -> None:
+    """``preview_<view>.png`` (every standard view) and ``compare.png`` into ``staging``."""
+    results = reconstruction.results
+    strands = reconstruction.strands
+    cameras = results["cameras"]
+    colors = reconstruction.colors
+    shading = strand_shading(strands, vertex_colors=colors)  # the same in every view
+    rows = []
+    for view in capture.views:
+        preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.mesh,
+                                        width_px=STRAND_WIDTH_PX, vertex_colors=colors,
+                                        frame=reconstruction.strand_frame(view.name),
+                                        head_frame=reconstruction.mesh_frame("head", head.mesh,
+                                                                             view.name),
+                                        shading=shading)
+        write_png(staging / f"preview_{view.name}.png", preview)
+        rows.append((view.name, view.image, preview, results["segment"][view.name],
+                     reconstruction.visible_mask(view.name, head),
+                     report.get("views", {}).get(view.name, {}).get("iou")))
+    for name, camera in preview_cameras(cameras, head).items():
+        if name not in cameras:  # the sides no photo shows, drawn all the same
+            preview = render_strands_shaded(strands, camera, head_mesh=head.mesh,
+                                            width_px=STRAND_WIDTH_PX, vertex_colors=colors,
+                                            shading=shading)
+            write_png(staging / f"preview_{name}.png", preview)
+    write_png(staging / "compare.png", compare_sheet(rows))
 
 
 def preview_cameras(cameras: dict, head) -> dict:
@@ -263,16 +322,19 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
     ious = {name: mask_iou(reconstruction.visible_mask(name, head), mask)
             for name, mask in masks.items()}
     model = results["retrieve"]
-    views = {}
+    views, head_masks, deformed_masks = {}, {}, {}
     for name, mask in masks.items():
         # G_MC and G_DEF wrap the head: their silhouettes with the head's are compared
         # with the hair mask's with the head's (what the deformation fits).
-        with_head = mask | render_mesh_mask(head.mesh, cameras[name])
+        head_masks[name] = reconstruction.mesh_frame("head", head.mesh, name).covered
+        deformed_masks[name] = reconstruction.mesh_frame("deform", results["deform"], name).covered
+        smoothed = rasterize_mesh(results["smooth"], cameras[name]).covered
+        with_head = mask | head_masks[name]
         views[name] = {
             "iou": round(ious[name], 4),
             "iou_retrieved": round(model.silhouette_iou.get(name, float("nan")), 4),
-            "iou_smoothed": round(mask_iou(mesh_mask_with_head(results["smooth"], cameras[name], head.mesh), with_head), 4),
-            "iou_deformed": round(mask_iou(mesh_mask_with_head(results["deform"], cameras[name], head.mesh), with_head), 4),
+            "iou_smoothed": round(mask_iou(smoothed | head_masks[name], with_head), 4),
+            "iou_deformed": round(mask_iou(deformed_masks[name] | head_masks[name], with_head), 4),
         }
     return {
         "format": "hairstudio-report",
@@ -292,7 +354,8 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
         "hair_color": (None if reconstruction.colors is None or not len(reconstruction.colors)
                        else [int(c) for c in np.median(reconstruction.colors, axis=0)]),
         "retrieval_top": [{"model": name, "distance": round(distance, 4)} for name, distance in model.ranking],
-        "mask_consistency": mask_consistency(results["deform"], masks, cameras, head.mesh),
+        "mask_consistency": mask_consistency(results["deform"], masks, cameras, head.mesh,
+                                             head_masks, deformed_masks),
         "cameras_file": capture.path,
     }
 
@@ -337,11 +400,16 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
     options = {"strands": strands, "seed": seed, "shape": shape, "texture": texture, "refine": refine,
                "strands_method": strands_method, "direction_strokes": len(strokes.direction_strokes()),
                "segment_strokes": len(strokes.segment_strokes())}
-    report = make_report(reconstruction, capture, head, preset, time.perf_counter() - started, options)
-    report["orient"] = reconstruction.results["orient"].stats
-    if not report["mask_consistency"]["consistent"]:
-        warn_input(capture.path, report["mask_consistency"]["message"])
     if debug:
         write_debug(out_dir, reconstruction)
-    write_outputs(out_dir, reconstruction, capture, head, report, obj=obj, usd_ascii=usd_ascii)
-    return report
+
+    def full_report() -> dict:
+        report = make_report(reconstruction, capture, head, preset, time.perf_counter() - started,
+                             options)
+        report["orient"] = reconstruction.results["orient"].stats
+        if not report["mask_consistency"]["consistent"]:
+            warn_input(capture.path, report["mask_consistency"]["message"])
+        return report
+
+    return write_outputs(out_dir, reconstruction, capture, head, full_report, obj=obj,
+                         usd_ascii=usd_ascii)

@@ -45,11 +45,13 @@ def indexed_colours(colors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     colors = np.ascontiguousarray(colors, dtype=np.uint8).reshape(-1, 3)
     packed = (colors[:, 0].astype(np.int32) << 16) | (colors[:, 1].astype(np.int32) << 8) | colors[:, 2]
-    # A table over all 2**24 colours instead of np.unique's sort (0.05 s against 1 s at full).
+    # A table over all 2**24 colours instead of np.unique's sort (0.05 s against 1 s at full);
+    # the rows are scattered into a zeroed table (a cumulative sum over it took 0.3 s).
     present = np.zeros(1 << 24, bool)
     present[packed] = True
     distinct = np.flatnonzero(present)
-    row = np.cumsum(present, dtype=np.int32) - 1
+    row = np.zeros(1 << 24, np.int32)
+    row[distinct] = np.arange(len(distinct), dtype=np.int32)
     rgb = np.stack([distinct >> 16, (distinct >> 8) & 255, distinct & 255], axis=1).astype(np.uint8)
     return srgb_to_linear(rgb), row[packed]
 

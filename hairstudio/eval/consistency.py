@@ -19,12 +19,8 @@ from hairstudio.render import render_mesh_depth
 CONSISTENT_IOU = 0.88
 
 
-def silhouette_with_head(mesh, camera, head_mesh) -> np.ndarray:
-    """(H, W) bool pixels covered by ``mesh`` or the head."""
-    return np.isfinite(render_mesh_depth(mesh, camera)) | np.isfinite(render_mesh_depth(head_mesh, camera))
-
-
-def mask_consistency(deformed, masks: dict, cameras: dict, head_mesh) -> dict:
+def mask_consistency(deformed, masks: dict, cameras: dict, head_mesh, head_masks: dict | None = None,
+                     deformed_masks: dict | None = None) -> dict:
     """How well one shape, G_DEF, explains every view's mask.
 
     Parameters
@@ -35,6 +31,9 @@ def mask_consistency(deformed, masks: dict, cameras: dict, head_mesh) -> dict:
         The hair masks by view.
     cameras : dict of str to Camera
     head_mesh : TriangleMesh
+    head_masks, deformed_masks : dict of str to (H, W) bool, optional
+        The head's and G_DEF's silhouettes by view, when the caller already has them
+        (drawn here otherwise).
 
     Returns
     -------
@@ -45,9 +44,11 @@ def mask_consistency(deformed, masks: dict, cameras: dict, head_mesh) -> dict:
     """
     ious = {}
     for name, mask in masks.items():
-        head = np.isfinite(render_mesh_depth(head_mesh, cameras[name]))
-        ious[name] = round(mask_iou(silhouette_with_head(deformed, cameras[name], head_mesh),
-                                    mask | head), 4)
+        head = (head_masks[name] if head_masks is not None
+                else np.isfinite(render_mesh_depth(head_mesh, cameras[name])))
+        shape = (deformed_masks[name] if deformed_masks is not None
+                 else np.isfinite(render_mesh_depth(deformed, cameras[name])))
+        ious[name] = round(mask_iou(shape | head, mask | head), 4)
     worst = min(ious, key=ious.get)
     result = {"consistent": ious[worst] >= CONSISTENT_IOU, "iou_deformed": ious,
               "worst_view": worst, "threshold": CONSISTENT_IOU}

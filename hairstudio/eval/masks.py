@@ -22,7 +22,7 @@ def mask_iou(first: np.ndarray, second: np.ndarray) -> float:
 
 
 def visible_hair_mask(strands, camera, head_mesh=None, width_px: float = STRAND_WIDTH_PX,
-                      frame=None) -> np.ndarray:
+                      frame=None, head_depth=None) -> np.ndarray:
     """The hair mask a photo of these strands would have: solid, minus what the head hides.
 
     Parameters
@@ -36,6 +36,8 @@ def visible_hair_mask(strands, camera, head_mesh=None, width_px: float = STRAND_
     frame : StrandRaster, optional
         The strands already rasterized in this camera at ``width_px``
         (:func:`hairstudio.render.rasterize_strands`); drawn here otherwise.
+    head_depth : (H, W) float32, optional
+        ``render_mesh_depth(head_mesh, camera)``, when the caller already has it.
 
     Returns
     -------
@@ -45,7 +47,8 @@ def visible_hair_mask(strands, camera, head_mesh=None, width_px: float = STRAND_
         frame = rasterize_strands(strands, camera, width_px)
     hair_mask = hair_mask_from_strands(strands, camera, width_px, close_px=CLOSE_PX, frame=frame)
     if head_mesh is not None:
-        head_depth = render_mesh_depth(head_mesh, camera)
+        if head_depth is None:
+            head_depth = render_mesh_depth(head_mesh, camera)
         strand_depth = frame.depth
         # The gaps the closing fills take the depth of the hair around them, so that the
         # scalp seen between strands stays hair and only a head in front of the hair is not.

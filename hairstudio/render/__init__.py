@@ -33,6 +33,7 @@ from hairstudio.render.strand_render import (
     render_strands_depth,
     render_strands_mask,
     render_strands_shaded,
+    strand_shading,
 )
 
 __all__ = [
@@ -42,5 +43,5 @@ __all__ = [
     "texel_normals", "texel_positions",
     "voxelize_mesh", "StrandRaster", "fill_small_holes", "hair_mask_from_strands",
     "rasterize_strands", "render_orientation_map", "render_strands_depth",
-    "render_strands_mask", "render_strands_shaded",
+    "render_strands_mask", "render_strands_shaded", "strand_shading",
 ]

@@ -119,7 +119,8 @@ def linear_to_srgb(linear) -> np.ndarray:
 
 
 def shade_mesh_linear(mesh: TriangleMesh, camera: Camera, color=MESH_GREY, light_dir=None,
-                      ambient: float = 0.25) -> tuple[np.ndarray, np.ndarray]:
+                      ambient: float = 0.25,
+                      frame: MeshRaster | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Lambert + ambient shading of a mesh in linear light.
 
     Parameters
@@ -131,6 +132,8 @@ def shade_mesh_linear(mesh: TriangleMesh, camera: Camera, color=MESH_GREY, light
         World vector from the surface toward the light; default :func:`default_light`.
     ambient : float
         Fraction of the colour lit regardless of the light.
+    frame : MeshRaster, optional
+        ``mesh`` already rasterized in this camera (:func:`rasterize_mesh`).
 
     Returns
     -------
@@ -139,7 +142,8 @@ def shade_mesh_linear(mesh: TriangleMesh, camera: Camera, color=MESH_GREY, light
     depth : (H, W) float64
         Camera depth, metres; +inf where empty.
     """
-    frame = rasterize_mesh(mesh, camera)
+    if frame is None:
+        frame = rasterize_mesh(mesh, camera)
     light = default_light(camera) if light_dir is None else np.asarray(light_dir, np.float64)
     light = light / np.linalg.norm(light)
     linear = np.zeros((camera.height, camera.width, 3), np.float32)

@@ -58,7 +58,7 @@ def _ceil_div(a, b):
     return -((-a) // b)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rasterize_triangles(xy, valid, z, faces, depth, face_id, bary):
     """Z-buffer triangles, keeping the nearest face and its barycentric coordinates.
 
@@ -239,7 +239,7 @@ def fill_between_crossings(start, crossings, inside):
                 inside[i, j, k] = True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def project_points(points, P, direction):
     """Project points with an orthographic camera matrix.
 
@@ -290,7 +290,7 @@ def _segment_bands(uv, segments, radius, height, width, band_height):
     return first, last
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def bin_segments(uv, segments, radius, height, width, band_height):
     """Group segments by the horizontal image bands their capsules touch.
 
@@ -327,15 +327,39 @@ def bin_segments(uv, segments, radius, height, width, band_height):
     return band_start, band_segments
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
+def _spread_order(n):
+    # 0 .. n - 1 in bit-reversed (van der Corput) order: every contiguous run is spread out.
+    bits = 0
+    while (1 << bits) < n:
+        bits += 1
+    order = np.empty(n, np.int64)
+    count = 0
+    for k in range(1 << bits):
+        r = 0
+        for b in range(bits):
+            r |= ((k >> b) & 1) << (bits - 1 - b)
+        if r < n:
+            order[count] = r
+            count += 1
+    return order
+
+
+@njit(parallel=True, cache=True, nogil=True)
 def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_segments,
                        depth, segment_id, segment_t):
     """Z-buffer line segments drawn as capsules of a given radius.
 
     A pixel is covered by a segment when its centre lies within ``radius`` of it; its depth
     is interpolated linearly at the nearest point of the segment.  Bands of rows run in
-    parallel; each pixel sees its band's segments in ascending order, so the result does not
-    depend on the thread count.
+    parallel; each pixel sees its band's segments in ascending order and keeps the first of
+    the nearest (strictly smaller depth wins), so the result does not depend on the thread
+    count.
+
+    Every pixel of a segment's bounding box is tested and the buffers are written with
+    selects rather than branches: at ``full`` (2.7 million segments, about 140 fragments
+    per covered pixel) the coverage and depth tests are unpredictable, and branch-free
+    stores are about twice as fast as skipping the pixels outside the capsule's strip.
 
     Parameters
     ----------
@@ -358,7 +382,11 @@ def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_se
     """
     height, width = depth.shape
     r2 = radius * radius
-    for band in prange(band_start.shape[0] - 1):
+    # Threads take contiguous runs of the loop: in bit-reversed order each run holds bands
+    # from all over the image (in row order one of two threads had 56 % of the hair).
+    order = _spread_order(band_start.shape[0] - 1)
+    for i in prange(order.shape[0]):
+        band = order[i]
         row0 = band * band_height
         row1 = min(row0 + band_height, height) - 1
         for q in range(band_start[band], band_start[band + 1]):
@@ -372,40 +400,21 @@ def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_se
             x1 = min(int(np.floor(max(u0, u0 + du) + radius)), width - 1)
             length2 = du * du + dv * dv
             inv_length2 = 1.0 / length2 if length2 > 0.0 else 0.0
-            length = np.sqrt(length2)
-            # Per row, only columns within radius of the segment's line (the strip) and
-            # projecting within radius of its ends (the slab) can be covered.
-            steep = abs(dv) > 1e-6
-            shallow = abs(du) > 1e-6
-            du_per_dv = du / dv if steep else 0.0
-            inv_du = 1.0 / du if shallow else 0.0
-            strip = radius * length / abs(dv) + 1e-6 if steep else 0.0
-            slab_lo = -radius * length - 1e-6
-            slab_hi = length2 + radius * length + 1e-6
+            s32 = np.int32(s)
             for y in range(y0, y1 + 1):
                 py = y - v0
-                xa, xb = x0, x1
-                if steep:
-                    centre = u0 + py * du_per_dv
-                    xa = max(xa, int(np.ceil(centre - strip)))
-                    xb = min(xb, int(np.floor(centre + strip)))
-                if shallow:
-                    ea = u0 + (slab_lo - py * dv) * inv_du
-                    eb = u0 + (slab_hi - py * dv) * inv_du
-                    xa = max(xa, int(np.ceil(min(ea, eb))))
-                    xb = min(xb, int(np.floor(max(ea, eb))))
-                for x in range(xa, xb + 1):
+                for x in range(x0, x1 + 1):
                     px = x - u0
                     t = (px * du + py * dv) * inv_length2
                     t = min(max(t, 0.0), 1.0)
                     ex = px - t * du
                     ey = py - t * dv
-                    if ex * ex + ey * ey <= r2:
-                        d = np.float32(z0 + t * dz)
-                        if d < depth[y, x]:
-                            depth[y, x] = d
-                            segment_id[y, x] = s
-                            segment_t[y, x] = t
+                    d = np.float32(z0 + t * dz)
+                    old = depth[y, x]
+                    nearer = (ex * ex + ey * ey <= r2) & (d < old)
+                    depth[y, x] = d if nearer else old
+                    segment_id[y, x] = s32 if nearer else segment_id[y, x]
+                    segment_t[y, x] = np.float32(t) if nearer else segment_t[y, x]
 
 
 @njit(cache=True)

@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def shade_lambert(face_id, bary, faces, vertex_normals, view_direction, light, color, ambient,
                   out):
     """Two-sided Lambert + ambient shading with interpolated vertex normals.
@@ -76,7 +76,7 @@ def _sin_power(tx, ty, tz, nx, ny, nz, offset, half, exponent):
     return max(1.0 - cosine * cosine, 0.0) ** (0.5 * exponent)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def shade_kajiya_kay(points, offsets, segments, segment_id, segment_t, depth, front_depth, pixels,
                      light, view, vertex_color, strand_shift, lobes, shadow_depth, out):
     """Kajiya-Kay hair shading of the pixels covered by strands.

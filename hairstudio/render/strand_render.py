@@ -18,9 +18,10 @@ import numpy as np
 from hairstudio.core.camera import Camera
 from hairstudio.core.mesh import TriangleMesh
 from hairstudio.core.strands import Strands
-from hairstudio.render import raster, shading
-from hairstudio.render.mesh_render import (default_light, linear_to_srgb, shade_mesh_linear,
-                                           srgb_to_linear)
+from hairstudio.render import raster
+from hairstudio.render import shading as shading_kernels
+from hairstudio.render.mesh_render import (MeshRaster, default_light, linear_to_srgb,
+                                           shade_mesh_linear, srgb_to_linear)
 
 #: Defaults of :func:`render_strands_shaded`, sRGB 0-255.
 HAIR_BROWN = (92, 58, 36)
@@ -62,7 +63,8 @@ class StrandRaster:
         return self.segment_id >= 0
 
 
-def rasterize_strands(strands: Strands, camera: Camera, width_px: float = 1.5) -> StrandRaster:
+def rasterize_strands(strands: Strands, camera: Camera, width_px: float = 1.5,
+                      segments: np.ndarray | None = None) -> StrandRaster:
     """Z-buffer strand segments drawn as lines ``width_px`` wide.
 
     Parameters
@@ -71,13 +73,17 @@ def rasterize_strands(strands: Strands, camera: Camera, width_px: float = 1.5) -
     camera : Camera
     width_px : float
         Line width, pixels.
+    segments : (S, 2) int64, optional
+        ``strands.segments()``, when the caller already has it (drawing the same strands in
+        several views).
 
     Returns
     -------
     StrandRaster
     """
     height, width = camera.height, camera.width
-    segments = np.ascontiguousarray(strands.segments(), dtype=np.int64)
+    segments = np.ascontiguousarray(strands.segments() if segments is None else segments,
+                                    dtype=np.int64)
     depth = np.full((height, width), np.inf, np.float32)
     segment_id = np.full((height, width), -1, np.int32)
     segment_t = np.zeros((height, width), np.float32)
@@ -201,7 +207,9 @@ def fill_small_holes(mask, max_hole_px: int) -> np.ndarray:
 def render_strands_shaded(strands: Strands, camera: Camera, head_mesh: TriangleMesh | None = None,
                           background=STUDIO_GREY, hair_color=HAIR_BROWN, light_dir=None,
                           width_px: float = 1.5, seed: int = 0, skin_color=SKIN_TONE,
-                          vertex_colors=None, frame: StrandRaster | None = None) -> np.ndarray:
+                          vertex_colors=None, frame: StrandRaster | None = None,
+                          head_frame: MeshRaster | None = None,
+                          shading: tuple | None = None) -> np.ndarray:
     """A shaded preview of strands over a head, like a photo of hair.
 
     Hair uses Kajiya-Kay tangent shading: diffuse ``sin(T, L)`` plus a white primary specular
@@ -228,6 +236,12 @@ def render_strands_shaded(strands: Strands, camera: Camera, head_mesh: TriangleM
         Seed of the per-strand jitter.
     frame : StrandRaster, optional
         These strands already rasterized in this camera at ``width_px``.
+    head_frame : MeshRaster, optional
+        ``head_mesh`` already rasterized in this camera
+        (:func:`~.mesh_render.rasterize_mesh`).
+    shading : tuple, optional
+        :func:`strand_shading` of these strands with ``hair_color``, ``vertex_colors`` and
+        ``seed`` (computed here otherwise).
 
     Returns
     -------
@@ -240,21 +254,43 @@ def render_strands_shaded(strands: Strands, camera: Camera, head_mesh: TriangleM
     linear[:] = srgb_to_linear(background)
     head_depth = np.full((height, width), np.inf)
     if head_mesh is not None:
-        head_linear, head_depth = shade_mesh_linear(head_mesh, camera, skin_color, light)
+        head_linear, head_depth = shade_mesh_linear(head_mesh, camera, skin_color, light,
+                                                    frame=head_frame)
         head_pixels = np.isfinite(head_depth)
         linear[head_pixels] = head_linear[head_pixels]
     if frame is None:
         frame = rasterize_strands(strands, camera, width_px)
     hair_pixels = frame.covered & (frame.depth < head_depth)
     if hair_pixels.any():
-        _shade_hair(strands, camera, frame, hair_pixels, light, hair_color, vertex_colors, seed,
-                    linear)
+        if shading is None:
+            shading = strand_shading(strands, hair_color, vertex_colors, seed)
+        _shade_hair(strands, camera, frame, hair_pixels, light, shading, linear)
     return linear_to_srgb(linear)
 
 
-def _shade_hair(strands, camera, frame, pixels, light, hair_color, vertex_colors, seed,
-                linear) -> None:
-    # Kajiya-Kay shading of the hair pixels into ``linear`` (H, W, 3) float32, in place.
+def strand_shading(strands: Strands, hair_color=HAIR_BROWN, vertex_colors=None,
+                   seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The colours and highlight shifts :func:`render_strands_shaded` draws strands with.
+
+    Each strand gets a deterministic brightness and hue jitter and a shift of its specular
+    lobes (from ``seed``); they do not depend on the view, so several views of the same
+    strands can share them (``shading=`` of :func:`render_strands_shaded`).
+
+    Parameters
+    ----------
+    strands : Strands
+    hair_color : (3,) sRGB 0-255
+        The colour of every vertex when ``vertex_colors`` is None.
+    vertex_colors : (M, 3) sRGB 0-255, optional
+    seed : int
+
+    Returns
+    -------
+    vertex_color : (M, 3) float32
+        Linear colour of each vertex, the strand's jitter included.
+    shift : (N,) float64
+        Extra tangent shift of each strand's specular lobes.
+    """
     rng = np.random.default_rng(seed)
     n = len(strands)
     brightness = rng.uniform(0.55, 1.3, n)
@@ -266,9 +302,15 @@ def _shade_hair(strands, camera, frame, pixels, light, hair_color, vertex_colors
     else:
         jitter = np.repeat(tint * brightness[:, None], strands.counts, axis=0)
         vertex_color = srgb_to_linear(vertex_colors).reshape(strands.n_points, 3) * jitter
+    return vertex_color.astype(np.float32), shift
+
+
+def _shade_hair(strands, camera, frame, pixels, light, shading, linear) -> None:
+    # Kajiya-Kay shading of the hair pixels into ``linear`` (H, W, 3) float32, in place.
+    vertex_color, shift = shading
     # The local front of the hair: strands well behind it are seen through gaps.
     front = cv2.erode(frame.depth, np.ones((9, 9), np.uint8))
-    shading.shade_kajiya_kay(strands.points, strands.offsets, frame.segments, frame.segment_id,
-                             frame.segment_t, frame.depth, front, pixels, light,
-                             -camera.direction, vertex_color.astype(np.float32), shift,
-                             np.array(HAIR_LOBES), SHADOW_DEPTH, linear)
+    shading_kernels.shade_kajiya_kay(strands.points, strands.offsets, frame.segments,
+                                     frame.segment_id, frame.segment_t, frame.depth, front,
+                                     pixels, light, -camera.direction, vertex_color, shift,
+                                     np.array(HAIR_LOBES), SHADOW_DEPTH, linear)
