@@ -270,29 +270,33 @@ def project_points(points, P, direction):
 
 
 @njit(cache=True)
-def _segment_bands(uv, segments, radius, height, width, band_height):
-    # First and last band each segment's capsule touches; last < first when it misses.
-    n = segments.shape[0]
-    first = np.zeros(n, np.int64)
-    last = np.full(n, -1, np.int64)
-    for s in range(n):
-        u0, v0 = uv[segments[s, 0], 0], uv[segments[s, 0], 1]
-        u1, v1 = uv[segments[s, 1], 0], uv[segments[s, 1], 1]
-        if not (np.isfinite(u0) and np.isfinite(v0) and np.isfinite(u1) and np.isfinite(v1)):
-            continue
-        if max(u0, u1) + radius < 0.0 or min(u0, u1) - radius > width - 1:
-            continue
-        lo = max(np.ceil(min(v0, v1) - radius), 0.0)
-        hi = min(np.floor(max(v0, v1) + radius), height - 1.0)
-        if lo <= hi:
-            first[s] = int(lo) // band_height
-            last[s] = int(hi) // band_height
-    return first, last
+def _segment_band_range(uv, a, b, radius, height, width, band_height):
+    # First and last band a segment's capsule touches; last < first when it misses.
+    u0, v0 = uv[a, 0], uv[a, 1]
+    u1, v1 = uv[b, 0], uv[b, 1]
+    if not (np.isfinite(u0) and np.isfinite(v0) and np.isfinite(u1) and np.isfinite(v1)):
+        return 0, -1
+    if max(u0, u1) + radius < 0.0 or min(u0, u1) - radius > width - 1:
+        return 0, -1
+    lo = max(np.ceil(min(v0, v1) - radius), 0.0)
+    hi = min(np.floor(max(v0, v1) + radius), height - 1.0)
+    if lo > hi:
+        return 0, -1
+    return int(lo) // band_height, int(hi) // band_height
 
 
-@njit(cache=True, nogil=True)
+#: Segments per piece of :func:`bin_segments`'s parallel counting sort.
+BIN_PIECE = 1 << 16
+
+
+@njit(parallel=True, cache=True, nogil=True)
 def bin_segments(uv, segments, radius, height, width, band_height):
     """Group segments by the horizontal image bands their capsules touch.
+
+    A counting sort in parallel: pieces of :data:`BIN_PIECE` consecutive segments count
+    their segments per band, the counts' prefix sums (band by band, piece by piece) give
+    every piece its place in every band, and the pieces fill them; so each band lists its
+    segments in ascending order whatever the thread count.
 
     Parameters
     ----------
@@ -312,18 +316,33 @@ def bin_segments(uv, segments, radius, height, width, band_height):
         Segment indices, ascending within each band.
     """
     n_bands = (height + band_height - 1) // band_height
-    first, last = _segment_bands(uv, segments, radius, height, width, band_height)
-    counts = np.zeros(n_bands + 1, np.int64)
-    for s in range(segments.shape[0]):
-        for b in range(first[s], last[s] + 1):
-            counts[b + 1] += 1
-    band_start = np.cumsum(counts)
-    cursor = band_start[:-1].copy()
-    band_segments = np.empty(band_start[-1], np.int64)
-    for s in range(segments.shape[0]):
-        for b in range(first[s], last[s] + 1):
-            band_segments[cursor[b]] = s
-            cursor[b] += 1
+    n = segments.shape[0]
+    n_pieces = (n + BIN_PIECE - 1) // BIN_PIECE
+    first = np.empty(n, np.int32)
+    last = np.empty(n, np.int32)
+    counts = np.zeros((n_pieces, n_bands), np.int64)
+    for piece in prange(n_pieces):
+        for s in range(piece * BIN_PIECE, min((piece + 1) * BIN_PIECE, n)):
+            lo, hi = _segment_band_range(uv, segments[s, 0], segments[s, 1], radius, height,
+                                         width, band_height)
+            first[s], last[s] = lo, hi
+            for band in range(lo, hi + 1):
+                counts[piece, band] += 1
+    band_start = np.zeros(n_bands + 1, np.int64)
+    cursor = np.empty((n_pieces, n_bands), np.int64)
+    total = 0
+    for band in range(n_bands):
+        band_start[band] = total
+        for piece in range(n_pieces):
+            cursor[piece, band] = total
+            total += counts[piece, band]
+    band_start[n_bands] = total
+    band_segments = np.empty(total, np.int64)
+    for piece in prange(n_pieces):
+        for s in range(piece * BIN_PIECE, min((piece + 1) * BIN_PIECE, n)):
+            for band in range(first[s], last[s] + 1):
+                band_segments[cursor[piece, band]] = s
+                cursor[piece, band] += 1
     return band_start, band_segments
 
 
