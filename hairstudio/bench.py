@@ -205,8 +205,11 @@ def bench_batch(out_dir, subjects: int = 4, workers=(1, 2), preset: str = "previ
     -------
     list of dict
         Per worker count: ``workers``, ``subjects`` (done), ``seconds`` (wall, cluster start
-        included), ``per_minute`` (subjects per minute) and ``task_seconds`` (mean time of
-        one subject inside its worker) and ``load`` (the machine's 1-minute load average,
+        included), ``per_minute`` (subjects per minute), ``task_seconds`` (mean time of
+        one subject inside its worker), ``task_cpu`` (mean CPU seconds of one subject in its
+        worker process; the first subject of each worker also loads the libraries and the
+        compiled kernels), ``busy_cores`` (the subjects' CPU seconds over the wall time: how
+        many cores the batch kept busy) and ``load`` (the machine's 1-minute load average,
         mean of before and after: other processes' work inflates the times).
     """
     import shutil
@@ -229,19 +232,23 @@ def bench_batch(out_dir, subjects: int = 4, workers=(1, 2), preset: str = "previ
         seconds = time.perf_counter() - started
         load = (load_before + os.getloadavg()[0]) / 2
         done = [row for row in document["subjects"] if row["status"] == "done"]
+        cpu = sum(r.get("cpu_seconds", 0.0) for r in done)
         results.append({"workers": count, "subjects": len(done), "seconds": seconds,
                         "per_minute": 60.0 * len(done) / seconds,
                         "task_seconds": sum(r["seconds"] for r in done) / max(len(done), 1),
+                        "task_cpu": cpu / max(len(done), 1), "busy_cores": cpu / seconds,
                         "load": load})
     return results
 
 
 def format_batch(results: list[dict]) -> str:
     """A Markdown table of :func:`bench_batch`'s results, with the speed-up over the first."""
-    lines = ["| workers | subjects | wall s | subjects / min | s per subject in a worker | speed-up | load |",
-             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    lines = ["| workers | subjects | wall s | subjects / min | s per subject in a worker | "
+             "CPU s per subject | cores busy | speed-up | load |",
+             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     base = results[0]["per_minute"] if results else 1.0
     lines += [f"| {r['workers']} | {r['subjects']} | {r['seconds']:.1f} | {r['per_minute']:.2f} | "
-              f"{r['task_seconds']:.1f} | {r['per_minute'] / base:.2f}x | {r['load']:.1f} |"
+              f"{r['task_seconds']:.1f} | {r['task_cpu']:.1f} | {r['busy_cores']:.2f} | "
+              f"{r['per_minute'] / base:.2f}x | {r['load']:.1f} |"
               for r in results]
     return "\n".join(lines)

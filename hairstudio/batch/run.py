@@ -36,8 +36,15 @@ COLUMNS = ("subject", "status", "seconds", "iou", "error")
 #: worker runs the interpreter's finalisation at exit, and with every stage's libraries
 #: loaded that ends in "malloc_consolidate(): unaligned fastbin chunk detected" about
 #: every other time (harmless to the results, but alarming); forked children skip it.
+#: The nanny does not set ``MALLOC_TRIM_THRESHOLD_`` (it also turns off glibc's adaptive
+#: mmap threshold, so every large numpy temporary is mapped and faulted in afresh: 5 of a
+#: subject's 21 CPU seconds at ``preview`` were the kernel's, 0.7 without), and the
+#: workers' statistical profiler (a thread walking every stack each 10 ms) is off.
 DASK_CONFIG = {"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
-               "distributed.worker.multiprocessing-method": "forkserver"}
+               "distributed.worker.multiprocessing-method": "forkserver",
+               "distributed.worker.profile.enabled": False,
+               "distributed.nanny.pre-spawn-environ": {"OMP_NUM_THREADS": 1, "MKL_NUM_THREADS": 1,
+                                                       "OPENBLAS_NUM_THREADS": 1}}
 
 
 def local_cluster(workers: int | None = None):
@@ -145,7 +152,7 @@ def run_tasks(todo: list, out: Path, preset: str, scheduler: str | None, workers
             client.wait_for_workers(1, timeout=120)
             worker_count = len(client.scheduler_info(n_workers=-1)["workers"])
             futures = {client.submit(reconstruct_subject, s.name, s.cameras, str(out.resolve()),
-                                     preset, o, d, key=f"hairstudio-{s.name}-{d[:12]}",
+                                     preset, o, d, s.photos, key=f"hairstudio-{s.name}-{d[:12]}",
                                      pure=False): s.name
                        for s, o, d in todo}
             return _gather(as_completed(futures, loop=client.loop), futures, progress), worker_count

@@ -1,5 +1,10 @@
 """What a worker runs for one subject: its reconstruction, written atomically.
 
+A subject given as photos alone is first made a project, as ``hairstudio new`` does, in
+``project/`` inside its output folder (the photos upright, first-guess masks and cameras:
+open ``OUT/<name>/project/cameras.json`` in the window to check or fix them), then
+reconstructed from it.
+
 The reconstruction goes into a hidden folder beside the subject's (``OUT/.<name>.partial-*``)
 that is renamed onto ``OUT/<name>`` only when complete, with ``batch-input.json`` (the
 input hash) inside, so a crash, a killed worker or Ctrl+C never leaves a folder that looks
@@ -17,6 +22,7 @@ import uuid
 from pathlib import Path
 
 from hairstudio.core.errors import InputError
+from hairstudio.io.atomic import atomic_write
 
 #: The file in a subject's output folder that records the inputs it was made from.
 STAMP_NAME = "batch-input.json"
@@ -58,8 +64,12 @@ def replace_folder(partial: Path, final: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
+#: The project a subject's photos are made into, inside its output folder.
+PROJECT_FOLDER = "project"
+
+
 def reconstruct_subject(name: str, cameras: str, out_root: str, preset: str, options: dict,
-                        digest: str) -> dict:
+                        digest: str, photos=()) -> dict:
     """Reconstruct one subject into ``out_root/name``; returns its row of the batch table.
 
     Parameters
@@ -73,24 +83,40 @@ def reconstruct_subject(name: str, cameras: str, out_root: str, preset: str, opt
         Keyword arguments of :func:`hairstudio.reconstruction.reconstruct`.
     digest : str
         The subject's input hash (:func:`hairstudio.batch.subjects.input_hash`).
+    photos : sequence of str, optional
+        The subject's photos when it has no project yet: ``hairstudio new`` makes one in
+        ``OUT/<name>/project/`` first (``cameras`` is then not read).
 
     Returns
     -------
     dict
-        ``subject``, ``status`` (``done`` or ``failed``), ``seconds``, ``iou`` (mean mask
-        IoU of the views, or None), ``error`` (one line, empty when done), ``worker`` (the
-        process id that ran it).
+        ``subject``, ``status`` (``done`` or ``failed``), ``seconds``, ``cpu_seconds`` (the
+        worker process's CPU time, all its threads, while it ran), ``iou`` (mean mask IoU of
+        the views, or None), ``error`` (one line, empty when done), ``worker`` (the process
+        id that ran it).
     """
     from hairstudio.reconstruction import reconstruct
 
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), time.process_time()
     final = Path(out_root) / name
     partial = Path(out_root) / f".{name}.partial-{uuid.uuid4().hex[:8]}"
     row = {"subject": name, "status": "failed", "seconds": 0.0, "iou": None, "error": "",
            "worker": os.getpid()}
     try:
-        report = reconstruct(cameras, partial, preset=preset, **options)
-        stamp = {"input_hash": digest, "cameras": cameras, "preset": preset, "options": options}
+        if photos:
+            from hairstudio.photos.project import new_project
+
+            made, _ = new_project(list(photos), partial / PROJECT_FOLDER)
+            report = reconstruct(made, partial, preset=preset, **options)
+            # The project keeps its place in the finished folder: the report names it there.
+            cameras = str(final.resolve() / PROJECT_FOLDER / made.name)
+            report["cameras_file"] = cameras
+            with atomic_write(partial / "report.json", "w") as handle:
+                handle.write(json.dumps(report, indent=2) + "\n")
+        else:
+            report = reconstruct(cameras, partial, preset=preset, **options)
+        stamp = {"input_hash": digest, "cameras": cameras, "preset": preset, "options": options,
+                 "photos": list(photos)}
         (partial / STAMP_NAME).write_text(json.dumps(stamp, indent=2) + "\n", encoding="utf-8")
         replace_folder(partial, final)
         row.update(status="done", iou=mean_iou(report))
@@ -99,4 +125,5 @@ def reconstruct_subject(name: str, cameras: str, out_root: str, preset: str, opt
     finally:
         shutil.rmtree(partial, ignore_errors=True)
         row["seconds"] = round(time.perf_counter() - started, 2)
+        row["cpu_seconds"] = round(time.process_time() - cpu_started, 2)
     return row

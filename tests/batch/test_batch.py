@@ -131,3 +131,57 @@ def test_cli_missing_subjects_exit_2(tmp_path, capsys):
     assert main(["batch", str(tmp_path / "none"), "-o", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "none" in err
+
+
+def test_a_subject_of_photos_alone_is_made_a_project_in_its_task(small_sample, tmp_path):
+    """A folder of photos without cameras.json: its task runs `new`, then reconstructs."""
+    from hairstudio.batch.tasks import PROJECT_FOLDER, reconstruct_subject
+
+    subjects = tmp_path / "subjects"
+    shutil.copytree(small_sample, subjects / "project")
+    photos = subjects / "photos-only"
+    photos.mkdir()
+    for view in ("front", "back", "left", "right"):
+        shutil.copy(small_sample / f"{view}.png", photos / f"anna_{view}.png")
+    found = {s.name: s for s in find_subjects(subjects)}
+    assert found["project"].photos == ()
+    subject = found["photos-only"]
+    assert [os.path.basename(p) for p in subject.photos] == [
+        "anna_back.png", "anna_front.png", "anna_left.png", "anna_right.png"]
+    digest = input_hash(subject, "preview", OPTIONS)
+    assert digest != input_hash(found["project"], "preview", OPTIONS)
+
+    out = tmp_path / "out"
+    out.mkdir()
+    row = reconstruct_subject(subject.name, subject.cameras, str(out), "preview", OPTIONS, digest,
+                              subject.photos)
+    assert row["status"] == "done", row["error"]
+    result = out / "photos-only"
+    project = result / PROJECT_FOLDER
+    assert {"cameras.json", "strokes.json", "front.png", "front_mask.png", "left_mask.png"} <= {
+        p.name for p in project.iterdir()}
+    report = json.loads((result / "report.json").read_text())
+    assert report["cameras_file"] == str(project / "cameras.json")
+    assert set(report["views"]) == {"front", "back", "left", "right"}
+    assert 0.3 < row["iou"] <= 1
+    stamp = json.loads((result / STAMP_NAME).read_text())
+    assert stamp["input_hash"] == digest and len(stamp["photos"]) == 4
+    assert (result / "hair.usdc").is_file() and not list(out.glob(".*"))
+
+    # The photos changed: another hash, so a rerun would redo the subject.
+    (photos / "anna_left.png").write_bytes((photos / "anna_right.png").read_bytes())
+    assert input_hash(find_subjects(subjects)[1], "preview", OPTIONS) != digest
+
+
+def test_manifest_rows_of_photos(small_sample, tmp_path):
+    photos = tmp_path / "p"
+    photos.mkdir()
+    shutil.copy(small_sample / "front.png", photos / "front.png")
+    (tmp_path / "empty").mkdir()
+    manifest = tmp_path / "m.csv"
+    manifest.write_text("subject,cameras,photos\nx,,p\n")
+    (subject,) = find_subjects(manifest)
+    assert subject.photos == (str((photos / "front.png").resolve()),)
+    manifest.write_text("subject,cameras,photos\nx,,empty\n")
+    with pytest.raises(InputError, match="holds no photos"):
+        find_subjects(manifest)
