@@ -205,8 +205,8 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head,
     The files that do not need the strands drawn (the strand files, ``shape.ply``,
     ``texture.png``) are written by a second thread while this one draws the strands for
     the report and the pictures: the drawing kernels run without Python's lock, and the
-    writers spend most of their time in it too (copies, PNG compression, USD's crate
-    writer, ``fsync``). ``report`` may therefore be a function that makes the report
+    writers spend much of their time outside it too (array copies, PNG compression, the
+    writes and ``fsync``). ``report`` may therefore be a function that makes the report
     (:func:`make_report`), so that its drawings overlap the writing too.
     """
     out_dir = Path(out_dir)
