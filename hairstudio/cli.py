@@ -227,13 +227,16 @@ def _cmd_batch(args) -> int:
 def _add_batch_command(commands) -> None:
     batch = commands.add_parser(
         "batch", help="reconstruct many subjects on dask.distributed",
-        description="SUBJECTS: a folder of project folders (each with cameras.json) or a CSV / "
-                    "JSON manifest (columns subject, cameras, and optional seed, strands, shape, "
-                    "texture, strands_method). Each subject lands in OUT/<subject>/ when complete; "
+        description="SUBJECTS: a folder of subject folders (each a project with cameras.json, or "
+                    "one to four photos, which the subject's task makes a project of first, as "
+                    "`hairstudio new` does, in OUT/<subject>/project/) or a CSV / JSON manifest "
+                    "(columns subject, cameras or photos (a folder), and optional seed, strands, "
+                    "shape, texture, strands_method). Each subject lands in OUT/<subject>/ when complete; "
                     "OUT/batch.json and OUT/batch.csv list every subject's status, seconds, mask "
                     "IoU and error. A rerun skips the subjects already done with the same "
                     "inputs. Exit status 1 when a subject failed.")
-    batch.add_argument("subjects", metavar="SUBJECTS", help="folder of projects, or manifest .csv/.json")
+    batch.add_argument("subjects", metavar="SUBJECTS",
+                       help="folder of projects (or of photos), or manifest .csv/.json")
     batch.add_argument("-o", "--output", required=True, metavar="OUT", help="output folder")
     batch.add_argument("--preset", choices=("preview", "full"), default="preview")
     batch.add_argument("--scheduler", default=None, metavar="ADDRESS",
