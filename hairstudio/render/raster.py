@@ -58,7 +58,7 @@ def _ceil_div(a, b):
     return -((-a) // b)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rasterize_triangles(xy, valid, z, faces, depth, face_id, bary):
     """Z-buffer triangles, keeping the nearest face and its barycentric coordinates.
 
@@ -239,7 +239,7 @@ def fill_between_crossings(start, crossings, inside):
                 inside[i, j, k] = True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def project_points(points, P, direction):
     """Project points with an orthographic camera matrix.
 
@@ -270,29 +270,33 @@ def project_points(points, P, direction):
 
 
 @njit(cache=True)
-def _segment_bands(uv, segments, radius, height, width, band_height):
-    # First and last band each segment's capsule touches; last < first when it misses.
-    n = segments.shape[0]
-    first = np.zeros(n, np.int64)
-    last = np.full(n, -1, np.int64)
-    for s in range(n):
-        u0, v0 = uv[segments[s, 0], 0], uv[segments[s, 0], 1]
-        u1, v1 = uv[segments[s, 1], 0], uv[segments[s, 1], 1]
-        if not (np.isfinite(u0) and np.isfinite(v0) and np.isfinite(u1) and np.isfinite(v1)):
-            continue
-        if max(u0, u1) + radius < 0.0 or min(u0, u1) - radius > width - 1:
-            continue
-        lo = max(np.ceil(min(v0, v1) - radius), 0.0)
-        hi = min(np.floor(max(v0, v1) + radius), height - 1.0)
-        if lo <= hi:
-            first[s] = int(lo) // band_height
-            last[s] = int(hi) // band_height
-    return first, last
+def _segment_band_range(uv, a, b, radius, height, width, band_height):
+    # First and last band a segment's capsule touches; last < first when it misses.
+    u0, v0 = uv[a, 0], uv[a, 1]
+    u1, v1 = uv[b, 0], uv[b, 1]
+    if not (np.isfinite(u0) and np.isfinite(v0) and np.isfinite(u1) and np.isfinite(v1)):
+        return 0, -1
+    if max(u0, u1) + radius < 0.0 or min(u0, u1) - radius > width - 1:
+        return 0, -1
+    lo = max(np.ceil(min(v0, v1) - radius), 0.0)
+    hi = min(np.floor(max(v0, v1) + radius), height - 1.0)
+    if lo > hi:
+        return 0, -1
+    return int(lo) // band_height, int(hi) // band_height
 
 
-@njit(cache=True)
+#: Segments per piece of :func:`bin_segments`'s parallel counting sort.
+BIN_PIECE = 1 << 16
+
+
+@njit(parallel=True, cache=True, nogil=True)
 def bin_segments(uv, segments, radius, height, width, band_height):
     """Group segments by the horizontal image bands their capsules touch.
+
+    A counting sort in parallel: pieces of :data:`BIN_PIECE` consecutive segments count
+    their segments per band, the counts' prefix sums (band by band, piece by piece) give
+    every piece its place in every band, and the pieces fill them; so each band lists its
+    segments in ascending order whatever the thread count.
 
     Parameters
     ----------
@@ -312,30 +316,69 @@ def bin_segments(uv, segments, radius, height, width, band_height):
         Segment indices, ascending within each band.
     """
     n_bands = (height + band_height - 1) // band_height
-    first, last = _segment_bands(uv, segments, radius, height, width, band_height)
-    counts = np.zeros(n_bands + 1, np.int64)
-    for s in range(segments.shape[0]):
-        for b in range(first[s], last[s] + 1):
-            counts[b + 1] += 1
-    band_start = np.cumsum(counts)
-    cursor = band_start[:-1].copy()
-    band_segments = np.empty(band_start[-1], np.int64)
-    for s in range(segments.shape[0]):
-        for b in range(first[s], last[s] + 1):
-            band_segments[cursor[b]] = s
-            cursor[b] += 1
+    n = segments.shape[0]
+    n_pieces = (n + BIN_PIECE - 1) // BIN_PIECE
+    first = np.empty(n, np.int32)
+    last = np.empty(n, np.int32)
+    counts = np.zeros((n_pieces, n_bands), np.int64)
+    for piece in prange(n_pieces):
+        for s in range(piece * BIN_PIECE, min((piece + 1) * BIN_PIECE, n)):
+            lo, hi = _segment_band_range(uv, segments[s, 0], segments[s, 1], radius, height,
+                                         width, band_height)
+            first[s], last[s] = lo, hi
+            for band in range(lo, hi + 1):
+                counts[piece, band] += 1
+    band_start = np.zeros(n_bands + 1, np.int64)
+    cursor = np.empty((n_pieces, n_bands), np.int64)
+    total = 0
+    for band in range(n_bands):
+        band_start[band] = total
+        for piece in range(n_pieces):
+            cursor[piece, band] = total
+            total += counts[piece, band]
+    band_start[n_bands] = total
+    band_segments = np.empty(total, np.int64)
+    for piece in prange(n_pieces):
+        for s in range(piece * BIN_PIECE, min((piece + 1) * BIN_PIECE, n)):
+            for band in range(first[s], last[s] + 1):
+                band_segments[cursor[piece, band]] = s
+                cursor[piece, band] += 1
     return band_start, band_segments
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
+def _spread_order(n):
+    # 0 .. n - 1 in bit-reversed (van der Corput) order: every contiguous run is spread out.
+    bits = 0
+    while (1 << bits) < n:
+        bits += 1
+    order = np.empty(n, np.int64)
+    count = 0
+    for k in range(1 << bits):
+        r = 0
+        for b in range(bits):
+            r |= ((k >> b) & 1) << (bits - 1 - b)
+        if r < n:
+            order[count] = r
+            count += 1
+    return order
+
+
+@njit(parallel=True, cache=True, nogil=True)
 def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_segments,
                        depth, segment_id, segment_t):
     """Z-buffer line segments drawn as capsules of a given radius.
 
     A pixel is covered by a segment when its centre lies within ``radius`` of it; its depth
     is interpolated linearly at the nearest point of the segment.  Bands of rows run in
-    parallel; each pixel sees its band's segments in ascending order, so the result does not
-    depend on the thread count.
+    parallel; each pixel sees its band's segments in ascending order and keeps the first of
+    the nearest (strictly smaller depth wins), so the result does not depend on the thread
+    count.
+
+    Every pixel of a segment's bounding box is tested and the buffers are written with
+    selects rather than branches: at ``full`` (2.7 million segments, about 140 fragments
+    per covered pixel) the coverage and depth tests are unpredictable, and branch-free
+    stores are about twice as fast as skipping the pixels outside the capsule's strip.
 
     Parameters
     ----------
@@ -358,7 +401,11 @@ def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_se
     """
     height, width = depth.shape
     r2 = radius * radius
-    for band in prange(band_start.shape[0] - 1):
+    # Threads take contiguous runs of the loop: in bit-reversed order each run holds bands
+    # from all over the image (in row order one of two threads had 56 % of the hair).
+    order = _spread_order(band_start.shape[0] - 1)
+    for i in prange(order.shape[0]):
+        band = order[i]
         row0 = band * band_height
         row1 = min(row0 + band_height, height) - 1
         for q in range(band_start[band], band_start[band + 1]):
@@ -372,40 +419,21 @@ def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_se
             x1 = min(int(np.floor(max(u0, u0 + du) + radius)), width - 1)
             length2 = du * du + dv * dv
             inv_length2 = 1.0 / length2 if length2 > 0.0 else 0.0
-            length = np.sqrt(length2)
-            # Per row, only columns within radius of the segment's line (the strip) and
-            # projecting within radius of its ends (the slab) can be covered.
-            steep = abs(dv) > 1e-6
-            shallow = abs(du) > 1e-6
-            du_per_dv = du / dv if steep else 0.0
-            inv_du = 1.0 / du if shallow else 0.0
-            strip = radius * length / abs(dv) + 1e-6 if steep else 0.0
-            slab_lo = -radius * length - 1e-6
-            slab_hi = length2 + radius * length + 1e-6
+            s32 = np.int32(s)
             for y in range(y0, y1 + 1):
                 py = y - v0
-                xa, xb = x0, x1
-                if steep:
-                    centre = u0 + py * du_per_dv
-                    xa = max(xa, int(np.ceil(centre - strip)))
-                    xb = min(xb, int(np.floor(centre + strip)))
-                if shallow:
-                    ea = u0 + (slab_lo - py * dv) * inv_du
-                    eb = u0 + (slab_hi - py * dv) * inv_du
-                    xa = max(xa, int(np.ceil(min(ea, eb))))
-                    xb = min(xb, int(np.floor(max(ea, eb))))
-                for x in range(xa, xb + 1):
+                for x in range(x0, x1 + 1):
                     px = x - u0
                     t = (px * du + py * dv) * inv_length2
                     t = min(max(t, 0.0), 1.0)
                     ex = px - t * du
                     ey = py - t * dv
-                    if ex * ex + ey * ey <= r2:
-                        d = np.float32(z0 + t * dz)
-                        if d < depth[y, x]:
-                            depth[y, x] = d
-                            segment_id[y, x] = s
-                            segment_t[y, x] = t
+                    d = np.float32(z0 + t * dz)
+                    old = depth[y, x]
+                    nearer = (ex * ex + ey * ey <= r2) & (d < old)
+                    depth[y, x] = d if nearer else old
+                    segment_id[y, x] = s32 if nearer else segment_id[y, x]
+                    segment_t[y, x] = np.float32(t) if nearer else segment_t[y, x]
 
 
 @njit(cache=True)
