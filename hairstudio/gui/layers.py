@@ -15,8 +15,8 @@ import numpy as np
 import pyvista as pv
 
 from hairstudio.render import hair_view
-from hairstudio.render.mesh_render import linear_to_srgb, srgb_to_linear
-from hairstudio.render.strand_render import strand_jitter
+from hairstudio.render.mesh_render import linear_to_srgb
+from hairstudio.render.strand_render import strand_shading
 
 #: Most strands and strand points drawn (software GL draws on the GUI thread).
 MAX_STRANDS = 3000
@@ -147,21 +147,22 @@ def strands_polydata(strands, colour=(92, 58, 36), max_strands: int = MAX_STRAND
     body[heads] = False
     cells[body] = np.arange(len(index))
     data = pv.PolyData(points[index], lines=cells)
-    base = (np.broadcast_to(np.asarray(colour, dtype=np.float32), (len(index), 3))
-            if vertex_colors is None else np.asarray(vertex_colors, dtype=np.float32)[index])
     if hair:
         drawn = np.concatenate([[0], np.cumsum(per_strand)]).astype(np.int64)
-        add_hair_shading(data, strands, chosen[keep], drawn, index, base, seed)
+        add_hair_shading(data, as_strands(strands), chosen[keep], drawn, index, colour,
+                         vertex_colors, seed)
         return data
     # Per-strand brightness and lighter tips: separate strands read as hair, not as a blob.
     shade = np.repeat(rng.uniform(0.6, 1.12, len(starts)), per_strand)
+    base = (np.asarray(colour, dtype=np.float32)[None] if vertex_colors is None
+            else np.asarray(vertex_colors, dtype=np.float32)[index])
     rgb = base * (shade * (0.75 + 0.35 * along))[:, None]
     data.point_data["rgb"] = np.clip(rgb, 0, 255).astype(np.uint8)
     return data
 
 
-def add_hair_shading(data: pv.PolyData, strands, chosen, drawn_offsets, index, base,
-                     seed: int = 0) -> None:
+def add_hair_shading(data: pv.PolyData, strands, chosen, drawn_offsets, index,
+                     colour=(92, 58, 36), vertex_colors=None, seed: int = 0) -> None:
     """Give drawn strands the point arrays of the hair shading.
 
     Parameters
@@ -170,8 +171,9 @@ def add_hair_shading(data: pv.PolyData, strands, chosen, drawn_offsets, index, b
         The drawn poly-lines (points ``strands.points[index]``); gets ``rgb`` (M', 3) uint8
         (the colour with the previews' per-strand brightness and tint), ``hair_tangent``
         (M', 3) float32 and ``hair_shade`` (M', 3) float32 (self-shadow, root darkening,
-        highlight shift; see :mod:`hairstudio.render.hair_view`).
-    strands : Strands-like
+        highlight shift; see :mod:`hairstudio.render.hair_view`), the colours and shifts of
+        the previews (:func:`~hairstudio.render.strand_render.strand_shading`).
+    strands : Strands
         All the strands (the self-shadow comes from all of them).
     chosen : (N',) int64
         The drawn strands' indices in ``strands``.
@@ -179,15 +181,15 @@ def add_hair_shading(data: pv.PolyData, strands, chosen, drawn_offsets, index, b
         Offsets of the drawn strands in ``data``'s points.
     index : (M',) int64
         Each drawn point's index in ``strands.points``.
-    base : (M', 3) float32, sRGB 0-255
+    colour : (3,) sRGB 0-255
+        The colour of every vertex when ``vertex_colors`` is None.
+    vertex_colors : (M, 3) uint8 sRGB, optional
     seed : int
         Seed of the per-strand jitter (the previews use 0).
     """
     counts = np.diff(drawn_offsets)
-    brightness, tint, shift = strand_jitter(len(strands.offsets) - 1, seed)
-    jitter = np.repeat((tint * brightness[:, None])[chosen], counts, axis=0)
-    rgb = linear_to_srgb(srgb_to_linear(np.clip(base, 0, 255).astype(np.uint8)) * jitter)
-    data.point_data["rgb"] = rgb
+    vertex_color, shift = strand_shading(strands, colour, vertex_colors, seed)
+    data.point_data["rgb"] = linear_to_srgb(vertex_color[index])
     points = np.ascontiguousarray(data.points, dtype=np.float32)
     data.point_data["hair_tangent"] = hair_view.vertex_tangents(points, drawn_offsets)
     shadow = hair_view.self_shadow(np.asarray(strands.points), query=points)
