@@ -175,20 +175,31 @@ def export(window, folder, done=None) -> None:
             done(None, InputError(None, "not up to date"))
         return
     window.show_message(f"Exporting to {folder} ...")
-    task = _Task(lambda: session.export(folder), window)
 
-    def finished(report, error):
+    def exported(report):
+        window.show_message(f"Exported {report['strands']} strands to {folder}")
+        window.append_log(f"exported to {folder}")
+
+    _in_background(window, "_export_task", lambda: session.export(folder), "Export failed",
+                   exported, done)
+
+
+def _in_background(window, name: str, function, failed: str, succeeded, done=None) -> None:
+    """``function()`` off the GUI thread, its task kept as ``window.<name>`` meanwhile; then
+    ``succeeded(result)`` or a warning titled ``failed``, and ``done(result, error)``."""
+    task = _Task(function, window)
+
+    def finished(result, error):
         if error is not None:
-            window.ask("warning", "Export failed", str(error))
+            window.ask("warning", failed, str(error))
         else:
-            window.show_message(f"Exported {report['strands']} strands to {folder}")
-            window.append_log(f"exported to {folder}")
-        window._export_task = None
+            succeeded(result)
+        setattr(window, name, None)
         if done is not None:
-            done(report, error)
+            done(result, error)
 
     task.finished_with.connect(finished)
-    window._export_task = task
+    setattr(window, name, task)
     task.start()
 
 
@@ -229,3 +240,29 @@ def screenshot_dialog(window, viewport_only: bool = False, path=None) -> bool:
         return False
     window.show_message(f"Saved {path}")
     return True
+
+
+def turntable_dialog(window, path=None, done=None, frames: int = 36) -> None:
+    """View > Save turntable: the shown strands around the head as a GIF or MP4 of
+    ``frames`` frames, written in the background as ``hairstudio render --turntable``
+    writes it; ``done(path, error)`` after."""
+    from hairstudio.pictures import write_turntable
+
+    strands, colors = window.viewport.shown_strands()
+    if strands is None or not len(strands):
+        window.ask("warning", "No strands to turn",
+                   "Select a stage with strands (guides, grow, refine, constrain, color) "
+                   "that is up to date first.")
+        return
+    if path is None:
+        path, _ = QFileDialog.getSaveFileName(window, "Save a turntable", "turntable.gif",
+                                              "Animated GIF (*.gif);;MP4 movie (*.mp4)")
+        if not path:
+            return
+    head = window.session.head
+    window.show_message(f"Rendering the turntable into {path} ...")
+    _in_background(window, "_turntable_task",
+                   lambda: write_turntable(path, strands, colors, head.occluder, frames,
+                                           frame_mesh=head.mesh),
+                   "Cannot save the turntable", lambda written: window.show_message(f"Saved {written}"),
+                   done)

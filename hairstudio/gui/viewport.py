@@ -3,7 +3,10 @@
 VTK is touched only here, on the GUI thread. What to draw comes from
 :func:`hairstudio.gui.layers.layers_for`; previews of a running stage (the synthesis's
 intermediate textures) replace the surface's texture in place, so the user watches the
-texture form.
+texture form. Strands are lit as hair (:mod:`hairstudio.gui.hair_actor`) unless
+:meth:`Viewport.set_hair_shading` turns that off for the flat per-strand shades; the
+turntable turns the view around the head along :func:`hairstudio.render.turntable.
+turntable_cameras`' path.
 """
 
 from __future__ import annotations
@@ -18,12 +21,18 @@ from pyvistaqt import QtInteractor
 from PyQt6.QtCore import QTimer, pyqtSignal
 from PyQt6.QtWidgets import QVBoxLayout, QWidget
 
+from hairstudio.gui import hair_actor
 from hairstudio.gui import layers as layer_adapters
 from hairstudio.gui.theme import VIEWPORT_BACKGROUND
+from hairstudio.render.turntable import turntable_cameras
 from hairstudio.stages.graph import STAGE_ORDER
 
 #: Faces of the head as drawn (the reference head has 60,000; a fifth draws five times faster).
 HEAD_FACES = 12_000
+#: Steps of the turntable (one turn) and milliseconds between them (the movies' 12 frames
+#: a second; a slower frame just delays the next step).
+TURNTABLE_STEPS = 36
+TURNTABLE_MS = 83
 
 
 class Viewport(QWidget):
@@ -33,13 +42,19 @@ class Viewport(QWidget):
     -------
     point_picked(point)
         A right-click on a surface: the (3,) world point.
+    turntable_finished()
+        The turntable stopped (its turn done, or :meth:`stop_turntable`).
     """
 
     point_picked = pyqtSignal(object)
+    turntable_finished = pyqtSignal()
 
-    def __init__(self, session, parent=None):
+    def __init__(self, session, parent=None, hair_shading: bool = True):
         super().__init__(parent)
         self.session = session
+        self.hair_shading = hair_shading
+        self._hair_actors: list = []
+        self._drawn: list = []
         # No MSAA and no periodic re-render: software GL (llvmpipe) pays for every frame.
         self.plotter = QtInteractor(self, auto_update=False, multi_samples=0)
         layout = QVBoxLayout(self)
@@ -62,6 +77,16 @@ class Viewport(QWidget):
         self._render_timer.setSingleShot(True)
         self._render_timer.setInterval(0)
         self._render_timer.timeout.connect(self._render_now)
+        self._turntable_timer = QTimer(self)
+        self._turntable_timer.setInterval(TURNTABLE_MS)
+        self._turntable_timer.timeout.connect(self._turntable_step)
+        self._turntable: list = []
+        self.turntable_steps_shown = 0
+        self._detail: dict = {"moving": [], "still": []}
+        #: Smooth moving frames too (FXAA; they are drawn without by default).
+        self.camera_moving_fxaa = False
+        self.plotter.renderer.AddObserver("StartEvent", lambda *_: self._before_frame())
+        self._set_anti_aliasing(hair_shading)
         session.selection_changed.connect(lambda node: self.refresh())
         session.result_ready.connect(self._on_result)
         session.preview.connect(self._on_preview)
@@ -85,7 +110,7 @@ class Viewport(QWidget):
             surface=self.session.result("remesh"), hair_colour=self.session.hair_colour,
             cameras=self.session.cameras(),
             photos={v.name: v.image for v in self.session.capture.views},
-            masks=self.session.masks())
+            masks=self.session.masks(), hair_shading=self.hair_shading)
 
     def shown(self) -> tuple | None:
         """(node, key) of what the view draws."""
@@ -133,15 +158,64 @@ class Viewport(QWidget):
             self._caption.SetText(2, text)  # 2: the upper left corner
         self.caption = text
 
+    @property
+    def camera_moving(self) -> bool:
+        """The camera is being turned: VTK's interactor raises the render window's desired
+        update rate while a mouse drags the view (as it does for VTK's level-of-detail
+        actors); the turntable counts too."""
+        return (self.plotter.render_window.GetDesiredUpdateRate() > 1.0
+                or self._turntable_timer.isActive())
+
+    def _before_frame(self) -> None:
+        # The hair shader reads the camera's rotation; many strands draw a subset while the
+        # camera moves and all of them when it is still; FXAA smooths the still frames (a
+        # third of a moving frame's time under software GL).
+        hair_actor.update_view(self._hair_actors, self.plotter.renderer.GetActiveCamera())
+        moving = self.camera_moving
+        if self.hair_shading:
+            self.plotter.renderer.SetUseFXAA(not moving or self.camera_moving_fxaa)
+        if self._detail["moving"]:
+            for actor in self._detail["moving"]:
+                actor.SetVisibility(moving)
+            for actor in self._detail["still"]:
+                actor.SetVisibility(not moving)
+
+    def set_hair_shading(self, on: bool) -> None:
+        """Light strands as hair (True) or draw them in flat per-strand shades (False)."""
+        if on == self.hair_shading:
+            return
+        self.hair_shading = on
+        self._set_anti_aliasing(on)
+        self._shown = None  # draw the shown result again, the other way
+        self.refresh()
+
+    def _set_anti_aliasing(self, on: bool) -> None:
+        # FXAA: one screen pass, cheap next to multisampling under software GL.
+        if on:
+            self.plotter.enable_anti_aliasing("fxaa")
+        else:
+            self.plotter.disable_anti_aliasing()
+
     def _draw(self, layers) -> None:
         for actor in self._actors:
             self.plotter.remove_actor(actor, render=False)
-        self._actors = []
+        self._actors, self._hair_actors = [], []
+        self._drawn = []
+        self._detail = {"moving": [], "still": []}
         for layer in layers:
             style = dict(layer.style)
             if layer.texture is not None:
                 style["texture"] = pv.Texture(layer.texture)
             if layer.data.n_points == 0:
+                continue
+            self._drawn.append(layer.data)
+            if layer.hair:
+                actor = hair_actor.hair_actor(layer.data, style.get("line_width", 1.0))
+                self.plotter.add_actor(actor, reset_camera=False, render=False)
+                self._hair_actors.append(actor)
+                self._actors.append(actor)
+                if layer.detail in self._detail:
+                    self._detail[layer.detail].append(actor)
                 continue
             self._actors.append(self.plotter.add_mesh(layer.data, reset_camera=False,
                                                       render=False, **style))
@@ -190,6 +264,51 @@ class Viewport(QWidget):
         self.plotter.reset_camera()
         self.request_render()
 
+    def shown_strands(self) -> tuple:
+        """(Strands, (M, 3) uint8 colours or None) of the shown result; (None, None) when it
+        holds no strands."""
+        if self._shown is None or self._shown[1] in (None, "preview"):
+            return None, None
+        result = self.session.result(self._shown[0])
+        return layer_adapters.strands_and_colors(result) if result is not None else (None, None)
+
+    # --- turntable -----------------------------------------------------------------
+    def turntable_path(self, steps: int = TURNTABLE_STEPS) -> list:
+        """The cameras of ``hairstudio render --turntable`` around what is drawn and the head."""
+        drawn = [np.asarray(data.points) for data in self._drawn]
+        points = np.concatenate(drawn) if drawn else np.zeros((0, 3))
+        head = self.session.head.mesh if self._head_actor.GetVisibility() else None
+        if not len(points) and head is None:
+            head = self.session.head.mesh
+        return turntable_cameras(pv.PolyData(points) if len(points) else pv.PolyData(), head,
+                                 frames=steps)
+
+    @property
+    def turntable_running(self) -> bool:
+        return self._turntable_timer.isActive()
+
+    def start_turntable(self, steps: int = TURNTABLE_STEPS) -> None:
+        """Turn the view once around the head in ``steps`` steps (from the front)."""
+        self._turntable = self.turntable_path(steps)
+        self.turntable_steps_shown = 0
+        self._turntable_step()
+        self._turntable_timer.start()
+
+    def stop_turntable(self) -> None:
+        if self._turntable_timer.isActive() or self._turntable:
+            self._turntable_timer.stop()
+            self._turntable = []
+            if not getattr(self.plotter, "_closed", False):
+                self.request_render()  # all the strands again
+            self.turntable_finished.emit()
+
+    def _turntable_step(self) -> None:
+        if self.turntable_steps_shown >= len(self._turntable):
+            self.stop_turntable()
+            return
+        self.look_from(self._turntable[self.turntable_steps_shown])
+        self.turntable_steps_shown += 1
+
     def set_head_visible(self, visible: bool) -> None:
         self._head_actor.SetVisibility(visible)
         self.request_render()
@@ -214,4 +333,5 @@ class Viewport(QWidget):
         return np.asarray(self.plotter.screenshot(return_img=True))[..., :3]
 
     def close(self) -> None:
+        self.stop_turntable()
         self.plotter.close()

@@ -3,7 +3,8 @@ orientation maps and shaded previews of strands; UV rasterization.
 
 Hot loops are numba kernels (:mod:`hairstudio.render.raster`); triangles use a crack-free,
 winding-independent coverage rule, strands are drawn as capsules of a given pixel width.
-Colours are sRGB triples of 0-255 values.
+Colours are sRGB triples of 0-255 values. :mod:`hairstudio.render.hair_view` holds the
+same hair model for the window's OpenGL view (per-vertex inputs and GLSL; no GL calls).
 """
 
 from hairstudio.render.mesh_render import (
@@ -33,6 +34,7 @@ from hairstudio.render.strand_render import (
     render_strands_depth,
     render_strands_mask,
     render_strands_shaded,
+    strand_shading,
 )
 
 __all__ = [
@@ -42,5 +44,5 @@ __all__ = [
     "texel_normals", "texel_positions",
     "voxelize_mesh", "StrandRaster", "fill_small_holes", "hair_mask_from_strands",
     "rasterize_strands", "render_orientation_map", "render_strands_depth",
-    "render_strands_mask", "render_strands_shaded",
+    "render_strands_mask", "render_strands_shaded", "strand_shading",
 ]
