@@ -31,17 +31,17 @@ def sample_cameras() -> Path:
 
 
 def make_sample(directory: Path, strand_count: int = SAMPLE_STRANDS, size: int = SAMPLE_SIZE,
-                style=None, seed: int = SAMPLE_SEED, hair_color=HAIR_COLOUR, body: bool = False,
+                style=None, seed: int = SAMPLE_SEED, hair_color=HAIR_COLOUR, body: bool = True,
                 span: float | None = None, centre=SAMPLE_CENTRE) -> None:
     """Build a four-view case: a procedural hairstyle rendered by the project's renderer.
 
     Writes ``front.png`` etc., ``*_mask.png``, ``cameras.json``, the ground-truth strands
     ``truth.data`` and the style ``style.json``. Deterministic. The defaults make the
     bundled sample; ``style`` (a HairStyle), ``seed`` and ``hair_color`` (sRGB 0-255) make
-    other cases. ``body`` grows the hair against the reference bust (it rests on the
-    shoulders) and draws the bust in the photos (the masks lose what it hides), as real
-    photos are; ``span`` (metres the image's height covers; default 0.4) and ``centre``
-    ((3,) metres, the image's centre) frame longer hair.
+    other cases. ``body`` (default) grows the hair against the reference bust (it rests on
+    the shoulders) and draws the bust in the photos (the masks lose what it hides), as real
+    photos are; ``body=False`` the head alone. ``span`` (metres the image's height covers;
+    default 0.4) and ``centre`` ((3,) metres, the image's centre) frame longer hair.
     """
     from hairstudio.core.camera import Camera, STANDARD_VIEWS
     from hairstudio.database.procedural import HairStyle, grow_style
@@ -54,7 +54,6 @@ def make_sample(directory: Path, strand_count: int = SAMPLE_STRANDS, size: int =
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    # Without ``body`` the head alone, as the bundled sample was made (its photos show none).
     head = HeadModel.reference(body=body)
     style = HairStyle(**SAMPLE_STYLE) if style is None else style
     strands = grow_style(head, style, strand_count, seed=seed)
@@ -73,6 +72,5 @@ def make_sample(directory: Path, strand_count: int = SAMPLE_STRANDS, size: int =
     write_cameras(directory / "cameras.json", entries)
     write_data(directory / "truth.data", strands)
     record = {"style": dataclasses.asdict(style), "seed": seed, "strands": strand_count}
-    if body:
-        record["body"] = True
+    record["body"] = bool(body)
     (directory / "style.json").write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")

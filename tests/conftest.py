@@ -37,13 +37,10 @@ def small_sample(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def preview_run(tmp_path_factory):
-    """One headless reconstruction of the bundled sample (800x800) through the command line.
-
-    On the head alone (``--body none``): the sample was grown and photographed without a body
-    (its hair passes where the reference bust's shoulders are); the bust has its own tests.
-    """
+    """One headless reconstruction of the bundled sample (800x800) through the command line,
+    on the reference head and bust (the sample was grown and photographed with them)."""
     out = tmp_path_factory.mktemp("preview-run")
     status = main(["reconstruct", str(sample_dir() / "cameras.json"), "-o", str(out),
-                   "--preset", "preview", "--seed", "3", "--quiet", "--body", "none"])
+                   "--preset", "preview", "--seed", "3", "--quiet"])
     assert status == 0
     return out

@@ -36,11 +36,11 @@ STYLES = {
                        wave_amplitude=0.004, wave_period=0.04, clump_radius=0.012),
     "sample-wavy": dict(length=0.2, parting="side", parting_offset=0.03, volume=0.014,
                         wave_amplitude=0.005, wave_period=0.045, clump_radius=0.012),
-    # Grown against the reference bust and photographed with it (BODY_CASES).
+    # Long enough to rest on the shoulders; framed to show them (BODY_CASES).
     "shoulders": dict(length=0.42, parting="centre", volume=0.014, drape="front",
                       wave_amplitude=0.003, wave_period=0.06),
 }
-#: Cases grown against the reference bust, their photos framed to show it:
+#: Cases framed to show the bust (every case is grown against it and photographed with it):
 #: ``make_sample``'s ``span`` (metres the image's height covers) and ``centre``.
 BODY_CASES = {"shoulders": dict(span=0.7, centre=(0.0, -0.15, 0.0))}
 CASE_NAMES = ("sample", *STYLES)
@@ -74,11 +74,12 @@ def case_folder(name: str, out, size: int = 800, strand_count: int = 6000) -> Pa
         raise InputError(None, f"unknown case {name!r} (expected one of {', '.join(CASE_NAMES)})")
     from hairstudio.database.procedural import HairStyle
 
-    folder = Path(out) / "cases" / f"{name}-{size}px-{strand_count}"
+    # "-bust": made with the reference bust (cases made before it, on the head alone, are not reused).
+    folder = Path(out) / "cases" / f"{name}-{size}px-{strand_count}-bust"
     if not (folder / "cameras.json").is_file():
         style = None if name == "sample" else HairStyle(**STYLES[name])
         seed = {} if name == "sample" else {"seed": CASE_SEED}
-        framing = dict(BODY_CASES[name], body=True) if name in BODY_CASES else {}
+        framing = BODY_CASES.get(name, {})
         make_sample(folder, strand_count=strand_count, size=size, style=style, **seed, **framing)
     return folder
 

@@ -66,11 +66,19 @@ def _occupied_at(model, points):
 # --- the generator and the style list ---------------------------------------------------
 
 def test_first_version_styles_grow_exactly_as_before():
-    head = HeadModel.reference(body=False)  # the sample was grown on the head alone
-    strands = grow_style(head, HairStyle(**SAMPLE_STYLE), SAMPLE_STRANDS, seed=SAMPLE_SEED)
+    import hashlib
+
+    # The bundled sample is grown against the bust, as make_sample does ...
+    style = HairStyle(**SAMPLE_STYLE)
+    strands = grow_style(HeadModel.reference(), style, SAMPLE_STRANDS, seed=SAMPLE_SEED)
     truth = read_data(sample_dir() / "truth.data")
     assert np.array_equal(strands.offsets, truth.offsets)
     assert np.array_equal(strands.points, truth.points)
+    # ... and the database on the head alone: the same style grows the strands of the sample
+    # made before the bust (its truth.data's hash), so stored databases stay valid.
+    alone = grow_style(HeadModel.reference(body=False), style, SAMPLE_STRANDS, seed=SAMPLE_SEED)
+    digest = hashlib.blake2b(alone.points.tobytes() + alone.offsets.tobytes(), digest_size=8)
+    assert digest.hexdigest() == "ccfa4fcdd9b3bb05"
 
 
 def test_style_list_covers_the_knobs():
