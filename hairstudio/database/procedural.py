@@ -15,18 +15,21 @@ the first version -- the bundled sample among them -- grow exactly as they did.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.spatial import cKDTree
 
 from hairstudio.core.strands import Strands
 
 PARTINGS = ("centre", "side", "none")
 DRAPES = ("free", "behind", "front")
+TIES = ("none", "ponytail", "bun")
 
 #: Bump when the generator's output for some style changes (the database rebuilds).
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3
 
 # Where hanging hair starts to drape over the (unmodelled) shoulders, metres (world y), and
 # the height by which it has reached its side of them.
@@ -107,6 +110,15 @@ class HairStyle:
         Waves and curls in clumps: strands rooted within about this distance (metres) of
         the same clump centre share their wave's phase, as the ringlets of real curly hair
         do (0: every strand its own random phase, which no photo can show).
+    tie : str, default: "none"
+        ``ponytail``: all the hair is combed over the head to a tie at the back of the head
+        and hangs from it in one tail; ``bun``: it is wound around the tie into a bun.
+        ``length`` is then the tail's (or the bun's wound hair's), the way to the tie comes
+        on top; the parting, fringe, drape and steering knobs do not apply.
+    tie_height : float, default: 0.04
+        World y of the tie on the back of the head's midline, metres (the reference head's
+        crown is at about 0.12, its nape at about -0.06): low ponytails near 0, high ones
+        near 0.1.
     """
 
     length: float = 0.22
@@ -136,12 +148,16 @@ class HairStyle:
     frizz: float = 0.0
     comb_up: float = 0.0
     clump_radius: float = 0.0
+    tie: str = "none"
+    tie_height: float = 0.04
 
     def __post_init__(self):
         if self.parting not in PARTINGS:
             raise ValueError(f"parting must be one of {PARTINGS}, not {self.parting!r}")
         if self.drape not in DRAPES:
             raise ValueError(f"drape must be one of {DRAPES}, not {self.drape!r}")
+        if self.tie not in TIES:
+            raise ValueError(f"tie must be one of {TIES}, not {self.tie!r}")
 
 
 def _normalize(vectors: np.ndarray) -> np.ndarray:
@@ -242,9 +258,22 @@ def grow_style(head, style: HairStyle, strand_count: int = 6000, step: float = 0
     roots, faces = head.scalp.sample_surface(strand_count, rng)
     normals = head.scalp.face_normals()[faces]
     crown = head.scalp.vertices[np.argmax(head.scalp.vertices[:, 1])]
-    lengths = strand_lengths(roots, crown, style, step, rng)
-    path = _grow_paths(distance, roots, normals, crown, lengths, style, step, rng, extra_rng)
-    counts = np.minimum(np.ceil(lengths / step).astype(int) + 1, len(path))
+    if style.tie != "none":
+        tie, tie_normal = tie_point(head, style.tie_height)
+        tail = np.clip(style.length * (1 + style.length_jitter * extra_rng.standard_normal(len(roots))),
+                       2 * step, None)
+        # Room for the way over the head to the tie (about half again its chord), then the tail.
+        lengths = 1.5 * np.linalg.norm(roots - tie, axis=1) + tail
+        path, gathered_at = _grow_tied_paths(distance, roots, normals, lengths, style, step, tie,
+                                             tie_normal, extra_rng)
+        # Each strand ends its tail's length after the tie, however soon it got there.
+        counts = np.where(gathered_at >= 0, gathered_at + np.ceil(tail / step).astype(int) + 1,
+                          np.ceil(lengths / step).astype(int) + 1)
+        counts = np.minimum(counts, len(path))
+    else:
+        lengths = strand_lengths(roots, crown, style, step, rng)
+        path = _grow_paths(distance, roots, normals, crown, lengths, style, step, rng, extra_rng)
+        counts = np.minimum(np.ceil(lengths / step).astype(int) + 1, len(path))
     if style.cut_height is not None:
         counts = _blunt_cut(path, counts, style.cut_height, extra_rng)
     phases = rng.random(strand_count) * 2 * np.pi if style.wave_amplitude > 0 else None
@@ -298,7 +327,7 @@ def _grow_paths(distance, roots, normals, crown, lengths, style: HairStyle, step
             position = position + shift
         # Each strand keeps to its own layer of the shell while it lies on the head (it
         # clings), and below the hang height it falls freely, only kept out of the head.
-        new_distance = distance.sample(position, fill=1.0)
+        new_distance = sample_distance(distance, position)
         correction = np.minimum(layer, arc) - new_distance
         clinging = position[:, 1] > style.hang_height
         correction = np.where(clinging, np.clip(correction, -step, step), np.clip(correction, 0.0, None))
@@ -311,6 +340,126 @@ def _grow_paths(distance, roots, normals, crown, lengths, style: HairStyle, step
         path[i] = position
         comb = _normalize(0.9 * comb + 0.1 * heading)
     return path
+
+
+def tie_point(head, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """Where tied hair is gathered: ((3,) point, (3,) unit outward normal), metres.
+
+    The rearmost point of the head's surface on its midline at world y ``height``, lifted
+    off the skin by the gathered hair's thickness (12 mm).
+    """
+    vertices = head.mesh.vertices
+    near = vertices[(np.abs(vertices[:, 0]) < 0.015) & (np.abs(vertices[:, 1] - height) < 0.01)]
+    if not len(near):
+        raise ValueError(f"the head has no surface at tie height {height} m")
+    back = near[np.argmin(near[:, 2])].astype(np.float64)
+    normal = distance_gradient(head.signed_distance_volume(), back[None])[0]
+    return back + 0.012 * normal, normal
+
+
+#: Hair within this distance of the tie is gathered into it, metres.
+_GATHER_RADIUS = 0.012
+
+
+def _tail_centre(tie, normal, first, steps: int, step: float):
+    """A ponytail's centre line: out of the tie along its normal, then down.
+
+    Returns ``(steps + 1, 3)`` points and ``(steps + 1, 3)`` unit directions across the tail
+    that turn with it (with ``first``, the tail's cross-section at each point), metres.
+    """
+    arc = np.arange(steps + 1) * step
+    bend = np.clip(arc / 0.06, 0.0, 1.0)[:, None]
+    heading = _normalize((1 - bend) * normal + bend * np.array([0.0, -1.0, 0.0]) + 0.15 * normal)
+    points = tie + np.concatenate([np.zeros((1, 3)), np.cumsum(heading[:-1] * step, axis=0)])
+    return points, _normalize(np.cross(heading, first))
+
+
+def _grow_tied_paths(distance, roots, normals, lengths, style: HairStyle, step: float, tie,
+                     tie_normal, rng) -> tuple[np.ndarray, np.ndarray]:
+    """Tied hair (``style.tie``): ((S + 1, N, 3) float64 vertices, metres; (N,) int64 step
+    at which each strand reached the tie, -1 for none).
+
+    Each strand leaves the scalp along its normal and is combed over the head (on its own
+    layer of the shell, as loose hair) straight toward the tie; within
+    :data:`_GATHER_RADIUS` of it the strand is gathered: it keeps its place across the tail
+    (or its angle around the bun) and follows the tail's centre line down, the tail
+    fanning out as it falls and resting on the back (kept out of the head and body), or
+    winds around the tie on a ring of its own radius, the bun growing outward as it fills.
+    """
+    strand_count = len(roots)
+    layer = style.lift + style.volume * rng.random(strand_count) ** 0.7
+    steps = int(np.ceil(lengths.max() / step))
+    position, heading = roots.copy(), normals.copy()
+    path = np.empty((steps + 1, strand_count, 3))
+    path[0] = position
+    gathered_at = np.full(strand_count, -1)
+    across = np.zeros((strand_count, 3))
+    # Two directions across the tie's normal: the plane of the bun's rings.
+    first = _normalize(np.cross(tie_normal, [0.0, 1.0, 0.0])[None])[0]
+    second = np.cross(tie_normal, first)
+    centre, centre_second = _tail_centre(tie, tie_normal, first, steps, step)
+    ring_radius = 0.015 + 0.02 * rng.random(strand_count)
+    ring_height = 0.03 * rng.random(strand_count)
+    fill = rng.random(strand_count)
+    for i in range(1, steps + 1):
+        arc = i * step
+        loose = gathered_at < 0
+        outward = distance_gradient(distance, position)
+        toward = tie - position
+        near = np.linalg.norm(toward, axis=1)
+        # Over the head along it, then (the last few centimetres) straight into the tie.
+        direct = np.clip((0.04 - near) / 0.03, 0.0, 1.0)[:, None]
+        comb = (1 - direct) * _normalize(_tangential(toward, outward)) + direct * _normalize(toward)
+        # Pulled tight to the tie: the hair leaves the scalp in a shorter curve than loose hair.
+        leaving = max(0.0, 1.0 - arc / 0.006)
+        heading = _normalize(0.6 * heading + 0.4 * _normalize(leaving * outward + (1 - leaving) * comb))
+        moved = position + step * heading
+        correction = np.clip(np.minimum(layer, arc) * (1 - direct[:, 0]) + 0.004 * direct[:, 0]
+                             - sample_distance(distance, moved), -step, step)
+        moved = moved + correction[:, None] * distance_gradient(distance, moved)
+        position = np.where(loose[:, None], moved, position)
+        arriving = loose & (np.linalg.norm(tie - position, axis=1) < _GATHER_RADIUS)
+        if arriving.any():
+            gathered_at[arriving] = i
+            offset = position[arriving] - tie
+            offset -= (offset @ tie_normal)[:, None] * tie_normal
+            # Filling the tail's cross-section, not only its rim.
+            across[arriving] = offset * np.sqrt(fill[arriving])[:, None]
+        tied = ~loose | arriving
+        if tied.any():
+            along = (i - gathered_at[tied]) * step
+            if style.tie == "bun":
+                position[tied] = _bun_points(tie, tie_normal, first, second, across[tied],
+                                             ring_radius[tied], ring_height[tied], along)
+            else:
+                # The place across the tail, turned with it as it bends down.
+                fan = np.minimum(1.0 + along / 0.05, 3.5)[:, None]
+                k = i - gathered_at[tied]
+                place = (across[tied] @ first)[:, None] * first + (across[tied] @ second)[:, None] * centre_second[k]
+                position[tied] = centre[k] + fan * place
+            # Resting on the back and shoulders, never inside them.
+            clearance = np.clip(0.002 - sample_distance(distance, position[tied]), 0.0, None)
+            position[tied] += clearance[:, None] * distance_gradient(distance, position[tied])
+        path[i] = position
+    return path, gathered_at
+
+
+def _bun_points(tie, normal, first, second, across, ring_radius, ring_height, along) -> np.ndarray:
+    """(K, 3) gathered strands wound ``along`` metres around the tie, each on its own ring.
+
+    A strand reaches its ring (``ring_radius`` across the tie's normal, ``ring_height``
+    along it, metres) over its first 3 cm; the rings narrow away from the head, so the bun
+    is a dome.
+    """
+    start_radius = np.linalg.norm(across, axis=1)
+    start_angle = np.arctan2(across @ second, across @ first)
+    reach = np.clip(along / 0.03, 0.0, 1.0)
+    height = reach * ring_height
+    dome = np.sqrt(np.clip(1.0 - (height / 0.035) ** 2, 0.2, 1.0))
+    radius = start_radius + (ring_radius * dome - start_radius) * reach
+    angle = start_angle + along / np.maximum(radius, 1e-3)
+    return (tie + height[:, None] * normal + (radius * np.cos(angle))[:, None] * first
+            + (radius * np.sin(angle))[:, None] * second)
 
 
 def _drape_targets(roots, crown, style: HairStyle, rng) -> np.ndarray | None:
@@ -369,13 +518,72 @@ def _strands_from_paths(path, counts, style: HairStyle, phases, distance) -> Str
     return Strands(points, offsets)
 
 
+@njit(cache=True, nogil=True)
+def _trilinear_at(values, origin, spacing, x, y, z, fill):
+    """Trilinear value of a (NX, NY, NZ) grid at world (x, y, z); ``fill`` off the grid
+    (as ``scipy.ndimage.map_coordinates(order=1, mode="constant")``)."""
+    u, v, w = (x - origin[0]) / spacing, (y - origin[1]) / spacing, (z - origin[2]) / spacing
+    nx, ny, nz = values.shape
+    if not (0.0 <= u <= nx - 1 and 0.0 <= v <= ny - 1 and 0.0 <= w <= nz - 1):
+        return fill
+    i, j, k = min(int(u), nx - 2), min(int(v), ny - 2), min(int(w), nz - 2)
+    fu, fv, fw = u - i, v - j, w - k
+    c00 = values[i, j, k] * (1 - fu) + values[i + 1, j, k] * fu
+    c10 = values[i, j + 1, k] * (1 - fu) + values[i + 1, j + 1, k] * fu
+    c01 = values[i, j, k + 1] * (1 - fu) + values[i + 1, j, k + 1] * fu
+    c11 = values[i, j + 1, k + 1] * (1 - fu) + values[i + 1, j + 1, k + 1] * fu
+    return (c00 * (1 - fv) + c10 * fv) * (1 - fw) + (c01 * (1 - fv) + c11 * fv) * fw
+
+
+@njit(cache=True, nogil=True)
+def _trilinear(values, origin, spacing, points, fill):
+    out = np.empty(points.shape[0])
+    for n in range(points.shape[0]):
+        out[n] = _trilinear_at(values, origin, spacing, points[n, 0], points[n, 1], points[n, 2], fill)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _central_gradient(values, origin, spacing, points, h, fill):
+    out = np.empty((points.shape[0], 3))
+    for n in range(points.shape[0]):
+        x, y, z = points[n, 0], points[n, 1], points[n, 2]
+        gx = (_trilinear_at(values, origin, spacing, x + h, y, z, fill)
+              - _trilinear_at(values, origin, spacing, x - h, y, z, fill))
+        gy = (_trilinear_at(values, origin, spacing, x, y + h, z, fill)
+              - _trilinear_at(values, origin, spacing, x, y - h, z, fill))
+        gz = (_trilinear_at(values, origin, spacing, x, y, z + h, fill)
+              - _trilinear_at(values, origin, spacing, x, y, z - h, fill))
+        norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+        scale = 1.0 / norm if norm > 0 else 0.0
+        out[n, 0], out[n, 1], out[n, 2] = gx * scale, gy * scale, gz * scale
+    return out
+
+
+def _grid(distance):
+    values = distance.values
+    if values.dtype != np.float32 or not values.flags.c_contiguous:
+        values = np.ascontiguousarray(values, np.float32)
+    return values, np.asarray(distance.origin, np.float64), float(distance.spacing)
+
+
+def sample_distance(distance, points: np.ndarray) -> np.ndarray:
+    """(N,) float64 trilinear samples of a signed-distance Volume at points, 1.0 off its grid.
+
+    ``distance.sample(points, fill=1.0)`` in a compiled loop: the generator samples the
+    head's distance about ten times a step for every strand, and scipy's general
+    ``map_coordinates`` was two thirds of a database build.
+    """
+    values, origin, spacing = _grid(distance)
+    return _trilinear(values, origin, spacing, np.ascontiguousarray(points, np.float64), 1.0)
+
+
 def distance_gradient(distance, points: np.ndarray, h: float | None = None) -> np.ndarray:
-    """(N, 3) unit gradient of a signed-distance Volume at points (outward from the head)."""
-    h = distance.spacing if h is None else h
-    offsets = np.eye(3) * h
-    gradient = np.stack([distance.sample(points + o, fill=1.0) - distance.sample(points - o, fill=1.0)
-                         for o in offsets], axis=1)
-    return _normalize(gradient)
+    """(N, 3) unit gradient of a signed-distance Volume at points (outward from the head):
+    central differences ``h`` (default: a voxel) apart; zero where it vanishes."""
+    values, origin, spacing = _grid(distance)
+    h = spacing if h is None else float(h)
+    return _central_gradient(values, origin, spacing, np.ascontiguousarray(points, np.float64), h, 1.0)
 
 
 def _add_waves(path, counts, valid, points, style: HairStyle, phases, distance) -> np.ndarray:
@@ -405,6 +613,6 @@ def _add_waves(path, counts, valid, points, style: HairStyle, phases, distance) 
         offset += style.wave_amplitude * ramp[:, None] * np.cos(angle)[:, None] * outward
     waved = points + offset
     # Curls may not dip into the head.
-    inside = distance.sample(waved, fill=1.0) < 0.002
+    inside = sample_distance(distance, waved) < 0.002
     waved[inside] = points[inside]
     return waved

@@ -86,28 +86,57 @@ def grow_model(entry: StyleEntry, head) -> DatabaseModel:
                               entry.style, entry.seed)
 
 
-def build_procedural(count: int, progress: bool = True) -> list[DatabaseModel]:
-    """Grow the first ``count`` procedural models on the reference head (deterministic)."""
-    from tqdm import tqdm
-
+def _grow_models(entries: list[StyleEntry]) -> list[DatabaseModel]:
+    """Grow ``entries`` on the reference head and bust (in a worker process, or here)."""
     from hairstudio.head import HeadModel
 
+    head = HeadModel.reference()
+    return [grow_model(entry, head) for entry in entries]
+
+
+def build_workers() -> int:
+    """Processes that grow the database: one per core, at most four."""
+    return max(1, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                      else os.cpu_count() or 1))
+
+
+def build_procedural(count: int, progress: bool = True, workers: int | None = None) -> list[DatabaseModel]:
+    """Grow the first ``count`` procedural models on the reference head and bust
+    (deterministic: the same models whatever ``workers``).
+
+    The long hair rests on the shoulders and falls down the back or over the chest as in
+    photos of people; ``workers`` processes (default :func:`build_workers`) grow chunks of
+    the list in parallel (growing is numpy work that holds the interpreter's lock).
+    """
+    from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing
+
+    from tqdm import tqdm
+
     entries = database_styles(count)
+    workers = build_workers() if workers is None else max(1, int(workers))
+    if multiprocessing.current_process().daemon:
+        workers = 1  # a daemonic process (a dask worker's) may not start processes of its own
+    # Chunks of a few models: a worker's head loads once per chunk (0.3 s from the cache).
+    chunks = [entries[i:i + 8] for i in range(0, len(entries), 8)]
     bar = tqdm(total=len(entries), desc="building the hair database", unit="model",
                file=sys.stderr, disable=not progress, dynamic_ncols=True)
     try:
-        bar.set_postfix_str("reference head")
-        # The head alone: the procedural models were designed (and are cached) without a body.
-        head = HeadModel.reference(body=False)
-        head.signed_distance_volume()
-        models = []
-        for entry in entries:
-            bar.set_postfix_str(entry.id)
-            models.append(grow_model(entry, head))
-            bar.update()
+        if workers == 1 or len(chunks) == 1:
+            grown = []
+            for chunk in chunks:
+                grown.append(_grow_models(chunk))
+                bar.update(len(chunk))
+            return [model for chunk in grown for model in chunk]
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(workers, mp_context=context) as pool:
+            grown = []
+            for chunk, models in zip(chunks, pool.map(_grow_models, chunks)):
+                grown.append(models)
+                bar.update(len(chunk))
+        return [model for chunk in grown for model in chunk]
     finally:
         bar.close()
-    return models
 
 
 def _procedural_header(count: int) -> dict:

@@ -15,8 +15,10 @@ import numpy as np
 
 from hairstudio.database.procedural import HairStyle
 
-#: Models in the full procedural database.
-DEFAULT_COUNT = 160
+#: Models in the full procedural database (the paper's has 343).
+DEFAULT_COUNT = 300
+#: Share of the sampled styles of 15 cm and longer that are tied up (ponytails and buns).
+TIED_SHARE = 0.25
 #: Seed of the style sampler (changing it changes the database: bump GENERATOR_VERSION).
 SAMPLER_SEED = 20170730
 
@@ -158,6 +160,24 @@ def sample_style(rng: np.random.Generator) -> HairStyle:
     return HairStyle(**knobs)
 
 
+def tie_up(style: HairStyle, rng: np.random.Generator) -> HairStyle:
+    """``style`` tied into a ponytail or a bun (for :data:`TIED_SHARE` of the long enough
+    ones), or ``style`` itself; ``rng`` is a stream of its own, so the untied styles are
+    those of the list before ties existed."""
+    if style.length < 0.15 or rng.random() >= TIED_SHARE:
+        return style
+    tie = _pick(rng, ["ponytail", "bun"], [0.65, 0.35])
+    if tie == "ponytail":
+        knobs = dict(tie_height=float(rng.uniform(-0.02, 0.11)),
+                     length=float(style.length * rng.uniform(0.6, 0.95)))
+    else:
+        knobs = dict(tie_height=float(rng.uniform(0.0, 0.11)), length=float(rng.uniform(0.1, 0.22)))
+    # Pulled tight: thinner on the head than loose hair; partings and fringes are gone.
+    return dataclasses.replace(style, tie=tie, parting="none", fringe=False, drape="free",
+                               cut_height=None, volume=min(style.volume, 0.01), asymmetry=0.0,
+                               sweep=0.0, side_ratio=1.0, back_ratio=1.0, **knobs)
+
+
 def database_styles(count: int = DEFAULT_COUNT) -> list[StyleEntry]:
     """The first ``count`` styles of the procedural database.
 
@@ -177,7 +197,8 @@ def database_styles(count: int = DEFAULT_COUNT) -> list[StyleEntry]:
         if i < len(classics):
             style = classics[i]
         else:
-            style = sample_style(np.random.default_rng([SAMPLER_SEED, i]))
+            style = tie_up(sample_style(np.random.default_rng([SAMPLER_SEED, i])),
+                           np.random.default_rng([SAMPLER_SEED, i, 1]))
         entries.append(StyleEntry(f"proc-{i:03d}", style, seed=1000 + i))
     return entries
 
@@ -219,9 +240,11 @@ def describe_style(style: HairStyle) -> str:
     words = [length_word(style), texture_word(style),
              {"centre": "centre parting", "side": "side parting", "none": "no parting"}[style.parting],
              fringe_word(style), volume_word(style)]
-    if style.length >= 0.05:
+    if style.length >= 0.05 and style.tie == "none":
         words.append(("ears out" if style.tuck_ears else "behind the ears") if style.behind_ears
                      else "over the ears")
+    if style.tie != "none":
+        words.append(("high " if style.tie_height >= 0.06 else "low ") + style.tie)
     if style.drape != "free":
         words.append("behind the shoulders" if style.drape == "behind" else "in front of the shoulders")
     if style.cut_height is not None:

@@ -100,6 +100,22 @@ def test_style_list_covers_the_knobs():
     assert volumes.min() < 0.006 and volumes.max() > 0.025
 
 
+def test_style_list_ties_up_some_long_hair():
+    styles = [entry.style for entry in database_styles(DEFAULT_COUNT)]
+    tied = [s for s in styles if s.tie != "none"]
+    assert 0.1 * DEFAULT_COUNT <= len(tied) <= 0.3 * DEFAULT_COUNT
+    assert {s.tie for s in tied} == {"ponytail", "bun"}
+    heights = [s.tie_height for s in tied if s.tie == "ponytail"]
+    assert min(heights) < 0.02 and max(heights) > 0.08  # low and high ponytails
+    assert all(s.parting == "none" and not s.fringe for s in tied)
+    # The suite's database (conftest: the first 40) has both.
+    suite_styles = [entry.style.tie for entry in database_styles(40)]
+    assert "ponytail" in suite_styles and "bun" in suite_styles
+    words = [describe_style(s) for s in tied]
+    assert any("low ponytail" in w for w in words) and any("high ponytail" in w for w in words)
+    assert any(w.endswith("bun") or "bun," in w for w in words)
+
+
 def test_style_list_is_prefix_consistent():
     assert database_styles(DEFAULT_COUNT)[:TEST_COUNT] == database_styles(TEST_COUNT)
 
@@ -185,8 +201,8 @@ def test_models_are_distinct(built):
     assert iou.max() < 0.95, np.unravel_index(np.argmax(iou), iou.shape)
 
 
-def test_no_strand_vertex_inside_the_head(built):
-    head = HeadModel.reference(body=False)  # the database is grown on the head alone
+def test_no_strand_vertex_inside_the_head_or_body(built):
+    head = HeadModel.reference()  # the database is grown against the bust
     for model in built[1].models:
         points = model.strands.points
         near = head.signed_distance_volume().sample(points, fill=1.0) < 0.004
@@ -195,7 +211,7 @@ def test_no_strand_vertex_inside_the_head(built):
 
 
 def test_occupancy_holds_the_strands_and_not_the_head(built):
-    head = HeadModel.reference(body=False)
+    head = HeadModel.reference()
     distance = head.signed_distance_volume()
     for model in built[1].models:
         volume = model.occupancy
