@@ -31,7 +31,7 @@ EXPERIMENTS = {"camera-noise": camera_noise, "views": views, "meld": meld, "text
 #: Cases each experiment runs on when none are named.
 DEFAULT_CASES = {"camera-noise": ("sample",), "views": ("sample",), "meld": (),
                  "texture": ("sample",),
-                 "strands": ("sample", "straight", "wavy", "curly", "long", "short")}
+                 "strands": ("shoulders", "ponytail", "bun", "curly", "wavy", "short", "bob", "long")}
 
 
 def run_experiment(name: str, out, preset: str = "full", case_names=None, seeds: int = 3,

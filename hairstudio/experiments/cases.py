@@ -39,10 +39,18 @@ STYLES = {
     # Long enough to rest on the shoulders; framed to show them (BODY_CASES).
     "shoulders": dict(length=0.42, parting="centre", volume=0.014, drape="front",
                       wave_amplitude=0.003, wave_period=0.06),
+    # Tied hair, with knobs the database's sampler does not draw (a slight wave in the tail).
+    "ponytail": dict(length=0.27, parting="none", volume=0.007, lift=0.002, tie="ponytail",
+                     tie_height=0.045, wave_amplitude=0.003, wave_period=0.05),
+    "bun": dict(length=0.17, parting="none", volume=0.006, lift=0.002, tie="bun", tie_height=0.085),
+    # A bob with a deep side part, over the ears, cut bluntly at the jaw.
+    "bob": dict(length=0.19, parting="side", parting_offset=-0.04, volume=0.016, cut_height=-0.095,
+                behind_ears=False, length_jitter=0.06),
 }
 #: Cases framed to show the bust (every case is grown against it and photographed with it):
 #: ``make_sample``'s ``span`` (metres the image's height covers) and ``centre``.
-BODY_CASES = {"shoulders": dict(span=0.7, centre=(0.0, -0.15, 0.0))}
+BODY_CASES = {"shoulders": dict(span=0.7, centre=(0.0, -0.15, 0.0)),
+              "ponytail": dict(span=0.55, centre=(0.0, -0.08, 0.0))}
 CASE_NAMES = ("sample", *STYLES)
 CASE_SEED = 202
 
