@@ -47,9 +47,11 @@ def test_report_has_the_contract_fields(preview_run, preview_strands):
 def test_strands_match_every_mask(preview_run):
     report = json.loads((preview_run / "report.json").read_text())
     # The sample with the bust, seed 3, at preview's 3,000 strands: the test database (40
-    # models) retrieves proc-002 and gives 0.935 / 0.970 / 0.901 / 0.856 (front / back / left
-    # / right; the right view's tips end short of the mask's), the full database 0.952 /
-    # 0.974 / 0.925 / 0.939. The bounds catch regressions, not seeds.
+    # models, grown on the bust) retrieves proc-002 and gives 0.965 / 0.987 / 0.909 / 0.894
+    # (front / back / left / right); the 160-model database grown on the head alone gave
+    # 0.952 / 0.974 / 0.925 / 0.939, the same 40 on the head alone 0.935 / 0.970 / 0.901 /
+    # 0.856 (the right view's tips ended short of the mask's). The bounds catch regressions,
+    # not seeds.
     ious = {name: view["iou"] for name, view in report["views"].items()}
     assert min(ious.values()) >= 0.84 and np.mean(list(ious.values())) >= 0.90, ious
 
