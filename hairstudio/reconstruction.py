@@ -83,13 +83,32 @@ class Reconstruction:
         """``mesh`` rasterized in ``view`` (a MeshRaster), drawn once and kept under ``name``.
 
         The head is drawn in every view by the report (its IoUs, the mask consistency), the
-        visible hair masks and the previews, G_DEF by the report and the consistency check:
-        each once per view with this.
+        visible hair masks and the previews, G_DEF by the report and the consistency check,
+        the smoothed shape by the report: each once per view with this.
         """
         key = (name, view)
         if key not in self._mesh_frames:
             self._mesh_frames[key] = rasterize_mesh(mesh, self.results["cameras"][view])
         return self._mesh_frames[key]
+
+    def draw_views(self, names, head, report: bool = True) -> None:
+        """Draw what the report and the pictures need in the views ``names``, views in parallel.
+
+        The strands, the head and the visible hair mask of each view and, with ``report``,
+        G_DEF and the smoothed shape (the report's IoUs and mask consistency), kept as
+        :meth:`strand_frame`, :meth:`mesh_frame` and :meth:`visible_mask` keep them.
+        See :func:`each_view_in_parallel` for the threads.
+        """
+        if self._segments is None:
+            self._segments = self.strands.segments()
+
+        def draw(name):
+            self.visible_mask(name, head)
+            if report:
+                self.mesh_frame("deform", self.results["deform"], name)
+                self.mesh_frame("smooth", self.results["smooth"], name)
+
+        each_view_in_parallel(draw, list(names))
 
     def forget_frames(self) -> None:
         """Free the rasterizations :meth:`strand_frame` and :meth:`mesh_frame` keep."""
@@ -113,6 +132,32 @@ class Reconstruction:
         """(M, 3) uint8 sRGB colour of every final strand vertex, or None."""
         colored = self.results.get(COLOR_NODE)
         return None if colored is None else colored.colors
+
+
+def each_view_in_parallel(draw: Callable, names: list) -> list:
+    """``[draw(name) for name in names]``, several views at a time.
+
+    The numba threads are shared out: with 2 of them, two views are drawn at once with one
+    numba thread each instead of one view with two. Each view's work is then one thread's
+    from start to end, so its serial parts (projecting, binning, numpy and OpenCV steps,
+    PNG encoding) overlap the other view's, and no kernel's threads wait for each other at
+    the end of a parallel loop while another thread (``write_outputs``' file writer, other
+    work on the machine) holds a core. With one numba thread (a batch worker) the views go
+    one after another on this thread.
+    """
+    import numba
+
+    threads = numba.get_num_threads()
+    workers = max(1, min(len(names), threads))
+    if workers == 1:
+        return [draw(name) for name in names]
+
+    def draw_alone(name):
+        numba.set_num_threads(max(1, threads // workers))  # this thread's own setting
+        return draw(name)
+
+    with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="hairstudio-view") as pool:
+        return list(pool.map(draw_alone, names))
 
 
 def load_inputs(cameras_json, head_path=None, scalp_path=None):
@@ -218,6 +263,8 @@ def write_outputs(out_dir, reconstruction: Reconstruction, capture, head,
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="hairstudio-files") as pool:
             files = pool.submit(_write_files, staging, reconstruction, head, obj, usd_ascii)
             try:
+                reconstruction.draw_views([view.name for view in capture.views], head,
+                                          report=callable(report))
                 if callable(report):
                     report = report()
                 _write_pictures(staging, reconstruction, capture, head, report)
@@ -262,24 +309,31 @@ def _write_pictures(staging: Path, reconstruction: Reconstruction, capture, head
     cameras = results["cameras"]
     colors = reconstruction.colors
     shading = strand_shading(strands, vertex_colors=colors)  # the same in every view
-    rows = []
-    for view in capture.views:
-        preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.mesh,
-                                        width_px=STRAND_WIDTH_PX, vertex_colors=colors,
-                                        frame=reconstruction.strand_frame(view.name),
-                                        head_frame=reconstruction.mesh_frame("head", head.mesh,
-                                                                             view.name),
-                                        shading=shading)
-        write_png(staging / f"preview_{view.name}.png", preview)
-        rows.append((view.name, view.image, preview, results["segment"][view.name],
-                     reconstruction.visible_mask(view.name, head),
-                     report.get("views", {}).get(view.name, {}).get("iou")))
-    for name, camera in preview_cameras(cameras, head).items():
-        if name not in cameras:  # the sides no photo shows, drawn all the same
-            preview = render_strands_shaded(strands, camera, head_mesh=head.mesh,
+    views = {view.name: view for view in capture.views}
+    extra = {name: camera for name, camera in preview_cameras(cameras, head).items()
+             if name not in cameras}  # the sides no photo shows, drawn all the same
+
+    def draw(name):
+        if name in views:
+            preview = render_strands_shaded(strands, cameras[name], head_mesh=head.mesh,
+                                            width_px=STRAND_WIDTH_PX, vertex_colors=colors,
+                                            frame=reconstruction.strand_frame(name),
+                                            head_frame=reconstruction.mesh_frame("head", head.mesh,
+                                                                                 name),
+                                            shading=shading)
+        else:
+            preview = render_strands_shaded(strands, extra[name], head_mesh=head.mesh,
                                             width_px=STRAND_WIDTH_PX, vertex_colors=colors,
                                             shading=shading)
-            write_png(staging / f"preview_{name}.png", preview)
+        write_png(staging / f"preview_{name}.png", preview)
+        return preview
+
+    names = list(views) + list(extra)
+    previews = dict(zip(names, each_view_in_parallel(draw, names)))
+    rows = [(name, view.image, previews[name], results["segment"][name],
+             reconstruction.visible_mask(name, head),
+             report.get("views", {}).get(name, {}).get("iou"))
+            for name, view in views.items()]
     write_png(staging / "compare.png", compare_sheet(rows))
 
 
@@ -328,7 +382,7 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
         # with the hair mask's with the head's (what the deformation fits).
         head_masks[name] = reconstruction.mesh_frame("head", head.mesh, name).covered
         deformed_masks[name] = reconstruction.mesh_frame("deform", results["deform"], name).covered
-        smoothed = rasterize_mesh(results["smooth"], cameras[name]).covered
+        smoothed = reconstruction.mesh_frame("smooth", results["smooth"], name).covered
         with_head = mask | head_masks[name]
         views[name] = {
             "iou": round(ious[name], 4),
@@ -352,12 +406,31 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
         "guides": len(results["guides"].strands) if results.get("guides") is not None else 0,
         "refine_detail": getattr(results.get("refine"), "detail", None),
         "hair_color": (None if reconstruction.colors is None or not len(reconstruction.colors)
-                       else [int(c) for c in np.median(reconstruction.colors, axis=0)]),
+                       else median_colour(reconstruction.colors)),
         "retrieval_top": [{"model": name, "distance": round(distance, 4)} for name, distance in model.ranking],
         "mask_consistency": mask_consistency(results["deform"], masks, cameras, head.mesh,
                                              head_masks, deformed_masks),
         "cameras_file": capture.path,
     }
+
+
+def median_colour(colors) -> list:
+    """Each channel's median of (M, 3) colours, truncated to an int (M > 0).
+
+    ``[int(c) for c in np.median(colors, axis=0)]``; for 8-bit colours from a histogram of
+    each channel instead of partitioning the 3.2 million rows at ``full`` (0.1-0.2 s).
+    """
+    colors = np.asarray(colors)
+    if colors.dtype != np.uint8:
+        return [int(c) for c in np.median(colors, axis=0)]
+    n = len(colors)
+    channels = []
+    for channel in range(colors.shape[1]):
+        below = np.cumsum(np.bincount(colors[:, channel], minlength=256))
+        # The values of the two middle rows (the same row when n is odd), as np.median does.
+        lower, upper = np.searchsorted(below, [(n - 1) // 2, n // 2], side="right")
+        channels.append(int((int(lower) + int(upper)) / 2))
+    return channels
 
 
 def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None = None,

@@ -88,8 +88,10 @@ def hair_curves(results: dict, final: Strands, centre, colors: np.ndarray | None
     kept, ids = drop_short_strands(final)
     colour = index = None
     if colors is not None and kept.n_points:
-        keep = np.repeat(final.counts >= 2, final.counts)
-        colour, index = indexed_colours(np.asarray(colors)[keep])
+        colors = np.asarray(colors)
+        if kept is not final:  # some strands were dropped: their vertices' colours too
+            colors = colors[np.repeat(final.counts >= 2, final.counts)]
+        colour, index = indexed_colours(colors)
     root_uv = scalp_uv(kept.roots, centre)
     strands = HairCurves(kept, tapered_widths(kept), root_uv, ids, colour, index)
     count = int(np.searchsorted(ids, guide_count(results, final)))

@@ -58,9 +58,11 @@ class TriangleMesh:
     def vertex_normals(self) -> np.ndarray:
         """(V, 3) float64 unit vertex normals, area-weighted from the faces."""
         weighted = self.face_normals(normalize=False)
-        normals = np.zeros_like(self.vertices)
-        for k in range(3):
-            np.add.at(normals, self.faces[:, k], weighted)
+        # Each face's normal added to its three corners, first corners first: the additions
+        # np.add.at makes, in its order, at a fraction of its cost.
+        corners = self.faces.T.reshape(-1)
+        normals = np.stack([np.bincount(corners, weights=np.tile(weighted[:, axis], 3),
+                                        minlength=self.n_vertices) for axis in range(3)], axis=1)
         length = np.linalg.norm(normals, axis=1, keepdims=True)
         return normals / np.maximum(length, 1e-30)
 

@@ -128,7 +128,7 @@ def write_data(path, strands: Strands) -> None:
     words[count_positions] = counts
     words.view("<f4")[~is_count_word] = strands.points.reshape(-1)
     with atomic_write(path, "wb") as handle:
-        handle.write(words.tobytes())
+        handle.write(words)
 
 
 # ---------------------------------------------------------------------------------------
@@ -262,12 +262,13 @@ def write_hair(path, strands: Strands, thickness=None, colors=None) -> None:
                                _HAIR_INFO.ljust(88, b"\0"))
     with atomic_write(path, "wb") as handle:
         handle.write(header)
-        handle.write((kept_counts - 1).astype("<u2").tobytes())
-        handle.write(strands.points.astype("<f4").tobytes())
+        # Contiguous arrays are written as they are (no copy when already float32).
+        handle.write(np.ascontiguousarray(kept_counts - 1, "<u2"))
+        handle.write(np.ascontiguousarray(strands.points, "<f4"))
         if thickness_array is not None:
-            handle.write(thickness_array.astype("<f4").tobytes())
+            handle.write(np.ascontiguousarray(thickness_array, "<f4"))
         if color_array is not None:
-            handle.write(color_array.astype("<f4").tobytes())
+            handle.write(np.ascontiguousarray(color_array, "<f4"))
 
 
 def _default_or_per_point(value, n_points: int, item_shape: tuple, fallback, name: str):
@@ -370,12 +371,12 @@ def write_ply(path, strands: Strands, colors=None) -> None:
             raise ValueError(f"colors must be ({strands.n_points}, 3), got {colors.shape}")
         fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
     vertices = np.empty(strands.n_points, np.dtype(fields))
-    for axis, name in enumerate("xyz"):
-        vertices[name] = strands.points[:, axis]
+    # The records as rows of bytes: the 12 bytes of x, y, z, then the 3 colour bytes.
+    rows = vertices.view(np.uint8).reshape(strands.n_points, vertices.dtype.itemsize)
+    rows[:, :12] = np.ascontiguousarray(strands.points, "<f4").view(np.uint8).reshape(-1, 12)
     color_properties = ""
     if colors is not None:
-        for channel, name in enumerate(("red", "green", "blue")):
-            vertices[name] = np.clip(colors[:, channel], 0, 255)
+        rows[:, 12:] = colors if colors.dtype == np.uint8 else np.clip(colors, 0, 255)
         color_properties = "property uchar red\nproperty uchar green\nproperty uchar blue\n"
     header = (
         "ply\n"
@@ -390,8 +391,8 @@ def write_ply(path, strands: Strands, colors=None) -> None:
     ).encode("ascii")
     with atomic_write(path, "wb") as handle:
         handle.write(header)
-        handle.write(vertices.tobytes())
-        handle.write(segments.astype("<i4").tobytes())
+        handle.write(rows)
+        handle.write(np.ascontiguousarray(segments, "<i4"))
 
 
 def read_ply_colors(path) -> np.ndarray | None:

@@ -97,7 +97,7 @@ def default_light(camera: Camera) -> np.ndarray:
 
 
 #: :func:`srgb_to_linear` of every 8-bit value (the same float32 arithmetic).
-_SRGB_TO_LINEAR = (np.arange(256, dtype=np.float32) / 255.0) ** 2.2
+SRGB_TO_LINEAR_TABLE = (np.arange(256, dtype=np.float32) / 255.0) ** 2.2
 
 
 def srgb_to_linear(color) -> np.ndarray:
@@ -108,7 +108,7 @@ def srgb_to_linear(color) -> np.ndarray:
     """
     color = np.asarray(color)
     if color.dtype == np.uint8:
-        return _SRGB_TO_LINEAR[color]
+        return SRGB_TO_LINEAR_TABLE[color]
     return (color.astype(np.float32) / 255.0) ** 2.2
 
 

@@ -17,7 +17,8 @@ wins ties and the result is deterministic).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import intrinsic
 
 #: Fixed-point steps per pixel of the triangle rasterizer.
 SUBPIXEL_BITS = 8
@@ -239,7 +240,7 @@ def fill_between_crossings(start, crossings, inside):
                 inside[i, j, k] = True
 
 
-@njit(cache=True, nogil=True)
+@njit(parallel=True, cache=True, nogil=True)
 def project_points(points, P, direction):
     """Project points with an orthographic camera matrix.
 
@@ -261,7 +262,7 @@ def project_points(points, P, direction):
     m = points.shape[0]
     uv = np.empty((m, 2))
     z = np.empty(m)
-    for i in range(m):
+    for i in prange(m):
         x, y, w = np.float64(points[i, 0]), np.float64(points[i, 1]), np.float64(points[i, 2])
         uv[i, 0] = P[0, 0] * x + P[0, 1] * y + P[0, 2] * w + P[0, 3]
         uv[i, 1] = P[1, 0] * x + P[1, 1] * y + P[1, 2] * w + P[1, 3]
@@ -364,6 +365,26 @@ def _spread_order(n):
     return order
 
 
+@intrinsic
+def _float32_bits(typingctx, value):
+    # The bits of a float32 as a uint32 (a reinterpreting cast, like ``ndarray.view``).
+    signature = types.uint32(types.float32)
+
+    def codegen(context, builder, sig, args):
+        return builder.bitcast(args[0], context.get_value_type(types.uint32))
+
+    return signature, codegen
+
+
+@njit(cache=True)
+def _depth_key(depth):
+    # A float32 depth as a uint32 that sorts like the float: the sign bit flipped for
+    # positive values, all bits for negative ones; -0.0 is made +0.0 first (they compare equal).
+    bits = _float32_bits(depth + np.float32(0.0))
+    flip = np.uint32(0x80000000) | (np.uint32(0) - (bits >> np.uint32(31)))
+    return bits ^ flip
+
+
 @njit(parallel=True, cache=True, nogil=True)
 def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_segments,
                        depth, segment_id, segment_t):
@@ -371,14 +392,19 @@ def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_se
 
     A pixel is covered by a segment when its centre lies within ``radius`` of it; its depth
     is interpolated linearly at the nearest point of the segment.  Bands of rows run in
-    parallel; each pixel sees its band's segments in ascending order and keeps the first of
-    the nearest (strictly smaller depth wins), so the result does not depend on the thread
-    count.
+    parallel.  Each pixel keeps the nearest fragment and, among equally near ones, the
+    segment of lowest index, so the result depends neither on the thread count nor on the
+    order of the segments.
 
-    Every pixel of a segment's bounding box is tested and the buffers are written with
-    selects rather than branches: at ``full`` (2.7 million segments, about 140 fragments
-    per covered pixel) the coverage and depth tests are unpredictable, and branch-free
-    stores are about twice as fast as skipping the pixels outside the capsule's strip.
+    Per band, each pixel holds one 64-bit key: the fragment's depth as an integer that
+    sorts like the float (high 32 bits) and its segment index (low 32 bits), so a fragment
+    wins with one unsigned comparison and one store; the position along the segment is
+    worked out once per covered pixel at the end from the winning segment, with the same
+    arithmetic.  At ``full`` (3.2 million segments, about 140 fragments per covered pixel)
+    most fragments lose: a segment whose nearest end is behind every pixel of its bounding
+    box already is skipped after reading the keys.  Every pixel of a segment's bounding box
+    is tested and the keys are written with selects rather than branches (the coverage and
+    depth tests are unpredictable).
 
     Parameters
     ----------
@@ -387,20 +413,25 @@ def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_se
     z : (M,) float64
         Depth of the points.
     segments : (S, 2) int64
+        Point index pairs; S < 2**32.
     radius : float
         Pixels.
     band_height : int
     band_start, band_segments
         From :func:`bin_segments`.
     depth : (H, W) float32
-        Z-buffer, in place (start at +inf).
+        Z-buffer, +inf where empty on entry; the covered pixels are written.
     segment_id : (H, W) int32
-        Nearest segment, in place (start at -1).
+        Nearest segment, written at the covered pixels (start it at -1).
     segment_t : (H, W) float32
-        Position along the nearest segment in [0, 1] (0 at ``segments[s, 0]``), in place.
+        Position along the nearest segment in [0, 1] (0 at ``segments[s, 0]``), written at
+        the covered pixels.
     """
     height, width = depth.shape
     r2 = radius * radius
+    low_bits = np.uint64(0xFFFFFFFF)
+    # The key of +inf with segment 0: no finite fragment is behind it, and it loses ties.
+    empty = np.uint64(_depth_key(np.float32(np.inf))) << np.uint64(32)
     # Threads take contiguous runs of the loop: in bit-reversed order each run holds bands
     # from all over the image (in row order one of two threads had 56 % of the hair).
     order = _spread_order(band_start.shape[0] - 1)
@@ -408,6 +439,7 @@ def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_se
         band = order[i]
         row0 = band * band_height
         row1 = min(row0 + band_height, height) - 1
+        keys = np.full((row1 - row0 + 1, width), empty, np.uint64)
         for q in range(band_start[band], band_start[band + 1]):
             s = band_segments[q]
             a, b = segments[s, 0], segments[s, 1]
@@ -417,9 +449,17 @@ def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_se
             y1 = min(int(np.floor(max(v0, v0 + dv) + radius)), row1)
             x0 = max(int(np.ceil(min(u0, u0 + du) - radius)), 0)
             x1 = min(int(np.floor(max(u0, u0 + du) + radius)), width - 1)
+            low = np.uint64(s)
+            # No fragment of the segment is nearer than its nearer end (rounding is monotone).
+            nearest = (np.uint64(_depth_key(np.float32(min(z0, z0 + dz)))) << np.uint64(32)) | low
+            hidden = True
+            for y in range(y0, y1 + 1):
+                for x in range(x0, x1 + 1):
+                    hidden &= nearest >= keys[y - row0, x]
+            if hidden:
+                continue
             length2 = du * du + dv * dv
             inv_length2 = 1.0 / length2 if length2 > 0.0 else 0.0
-            s32 = np.int32(s)
             for y in range(y0, y1 + 1):
                 py = y - v0
                 for x in range(x0, x1 + 1):
@@ -428,12 +468,25 @@ def rasterize_segments(uv, z, segments, radius, band_height, band_start, band_se
                     t = min(max(t, 0.0), 1.0)
                     ex = px - t * du
                     ey = py - t * dv
-                    d = np.float32(z0 + t * dz)
-                    old = depth[y, x]
-                    nearer = (ex * ex + ey * ey <= r2) & (d < old)
-                    depth[y, x] = d if nearer else old
-                    segment_id[y, x] = s32 if nearer else segment_id[y, x]
-                    segment_t[y, x] = np.float32(t) if nearer else segment_t[y, x]
+                    key = (np.uint64(_depth_key(np.float32(z0 + t * dz))) << np.uint64(32)) | low
+                    old = keys[y - row0, x]
+                    keys[y - row0, x] = key if (ex * ex + ey * ey <= r2) & (key < old) else old
+        for y in range(row0, row1 + 1):
+            for x in range(width):
+                key = keys[y - row0, x]
+                if key >= empty:
+                    continue
+                s = np.int64(key & low_bits)
+                a, b = segments[s, 0], segments[s, 1]
+                u0, v0, z0 = uv[a, 0], uv[a, 1], z[a]
+                du, dv, dz = uv[b, 0] - u0, uv[b, 1] - v0, z[b] - z0
+                length2 = du * du + dv * dv
+                inv_length2 = 1.0 / length2 if length2 > 0.0 else 0.0
+                t = ((x - u0) * du + (y - v0) * dv) * inv_length2
+                t = min(max(t, 0.0), 1.0)
+                depth[y, x] = np.float32(z0 + t * dz)
+                segment_id[y, x] = np.int32(s)
+                segment_t[y, x] = np.float32(t)
 
 
 @njit(cache=True)

@@ -170,3 +170,30 @@ def shade_kajiya_kay(points, offsets, segments, segment_id, segment_t, depth, fr
             out[y, x, 0] = r * shade + primary * occlusion + secondary * occlusion * r / peak
             out[y, x, 1] = g * shade + primary * occlusion + secondary * occlusion * g / peak
             out[y, x, 2] = bl * shade + primary * occlusion + secondary * occlusion * bl / peak
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def jittered_vertex_colours(table, colours, offsets, jitter, out):
+    """Each vertex's linear colour times its strand's jitter, strands in parallel.
+
+    ``out[p] = float32(table[colours[p]] * jitter[strand of p])``: the float64 product of
+    numpy's ``srgb_to_linear(colours) * np.repeat(jitter, counts, axis=0)``, rounded to
+    float32, without the two (M, 3) float64 temporaries.
+
+    Parameters
+    ----------
+    table : (256,) float32
+        Linear value of each 8-bit sRGB value.
+    colours : (M, 3) uint8
+        sRGB colour of each vertex.
+    offsets : (N + 1,) int64
+        Strand offsets.
+    jitter : (N, 3) float64
+        Each strand's factor per channel.
+    out : (M, 3) float32
+        Written in place.
+    """
+    for k in prange(offsets.shape[0] - 1):
+        for p in range(offsets[k], offsets[k + 1]):
+            for c in range(3):
+                out[p, c] = np.float32(np.float64(table[colours[p, c]]) * jitter[k, c])

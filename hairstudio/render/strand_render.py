@@ -20,8 +20,8 @@ from hairstudio.core.mesh import TriangleMesh
 from hairstudio.core.strands import Strands
 from hairstudio.render import raster
 from hairstudio.render import shading as shading_kernels
-from hairstudio.render.mesh_render import (MeshRaster, default_light, linear_to_srgb,
-                                           shade_mesh_linear, srgb_to_linear)
+from hairstudio.render.mesh_render import (SRGB_TO_LINEAR_TABLE, MeshRaster, default_light,
+                                           linear_to_srgb, shade_mesh_linear, srgb_to_linear)
 
 #: Defaults of :func:`render_strands_shaded`, sRGB 0-255.
 HAIR_BROWN = (92, 58, 36)
@@ -256,8 +256,7 @@ def render_strands_shaded(strands: Strands, camera: Camera, head_mesh: TriangleM
     if head_mesh is not None:
         head_linear, head_depth = shade_mesh_linear(head_mesh, camera, skin_color, light,
                                                     frame=head_frame)
-        head_pixels = np.isfinite(head_depth)
-        linear[head_pixels] = head_linear[head_pixels]
+        np.copyto(linear, head_linear, where=np.isfinite(head_depth)[..., None])
     if frame is None:
         frame = rasterize_strands(strands, camera, width_px)
     hair_pixels = frame.covered & (frame.depth < head_depth)
@@ -300,8 +299,15 @@ def strand_shading(strands: Strands, hair_color=HAIR_BROWN, vertex_colors=None,
         strand_color = srgb_to_linear(hair_color)[None, :] * tint * brightness[:, None]
         vertex_color = np.repeat(strand_color, strands.counts, axis=0)
     else:
-        jitter = np.repeat(tint * brightness[:, None], strands.counts, axis=0)
-        vertex_color = srgb_to_linear(vertex_colors).reshape(strands.n_points, 3) * jitter
+        vertex_colors = np.asarray(vertex_colors).reshape(strands.n_points, 3)
+        jitter = tint * brightness[:, None]
+        if vertex_colors.dtype == np.uint8:
+            vertex_color = np.empty((strands.n_points, 3), np.float32)
+            shading_kernels.jittered_vertex_colours(SRGB_TO_LINEAR_TABLE, vertex_colors,
+                                                    np.ascontiguousarray(strands.offsets, np.int64),
+                                                    jitter, vertex_color)
+            return vertex_color, shift
+        vertex_color = srgb_to_linear(vertex_colors) * np.repeat(jitter, strands.counts, axis=0)
     return vertex_color.astype(np.float32), shift
 
 
