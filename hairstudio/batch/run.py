@@ -5,7 +5,9 @@ whose output folder records its current input hash is skipped; the table of ever
 (``subject``, ``status``, ``seconds``, ``iou``, ``error``) is written as ``OUT/batch.json``
 and ``OUT/batch.csv`` (atomically) at the end. A worker that dies mid-task is replaced (its
 nanny restarts it) and the scheduler runs the task again elsewhere; a task whose workers
-die :data:`ALLOWED_FAILURES` + 1 times is recorded as failed.
+die :data:`ALLOWED_FAILURES` + 1 times while running it is recorded as failed. Subjects are
+handed to the cluster one per worker thread (:func:`run_tasks`), so a death is charged to
+the subject that was running, not to the ones waiting behind it.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 from hairstudio import __version__
 from hairstudio.batch.subjects import find_subjects, input_hash
@@ -141,7 +144,17 @@ def run_batch(subjects_path, out, preset: str = "preview", scheduler: str | None
 def run_tasks(todo: list, out: Path, preset: str, scheduler: str | None, workers: int | None,
               progress: bool) -> tuple[dict, int]:
     """Run ``(subject, options, digest)`` tasks on a cluster; returns rows by name and the
-    number of workers."""
+    number of workers.
+
+    Only as many subjects as the cluster has worker threads are handed to it at a time, the
+    next one whenever one finishes. dask sends every submitted task to a worker at once
+    (subjects are independent tasks, which its scheduler does not hold back), so with all
+    of them submitted each worker held its share in a queue, and a worker that died charged
+    each of them with its death: after :data:`ALLOWED_FAILURES` + 1 deaths a subject that
+    had never started was recorded as failed. Handed out one per thread, a death charges
+    the subject that was running (and rarely one just handed to that worker), which the
+    scheduler runs again on another worker.
+    """
     import dask
     from distributed import Client, as_completed
 
@@ -151,23 +164,41 @@ def run_tasks(todo: list, out: Path, preset: str, scheduler: str | None, workers
         try:
             client.wait_for_workers(1, timeout=120)
             worker_count = len(client.scheduler_info(n_workers=-1)["workers"])
-            futures = {client.submit(reconstruct_subject, s.name, s.cameras, str(out.resolve()),
-                                     preset, o, d, s.photos, key=f"hairstudio-{s.name}-{d[:12]}",
-                                     pure=False): s.name
-                       for s, o, d in todo}
-            return _gather(as_completed(futures, loop=client.loop), futures, progress), worker_count
+            waiting = list(todo)
+            futures: dict = {}
+
+            def hand_out(completed) -> None:
+                threads = max(1, sum(client.nthreads().values()))
+                running = sum(not future.done() for future in futures)
+                for _ in range(min(threads - running, len(waiting))):
+                    subject, options, digest = waiting.pop(0)
+                    future = client.submit(reconstruct_subject, subject.name, subject.cameras,
+                                           str(out.resolve()), preset, options, digest,
+                                           subject.photos, key=f"hairstudio-{subject.name}-{digest[:12]}",
+                                           pure=False)
+                    futures[future] = subject.name
+                    completed.add(future)
+
+            completed = as_completed(loop=client.loop)
+            hand_out(completed)
+            return _gather(completed, futures, len(todo), progress,
+                           lambda: hand_out(completed)), worker_count
         finally:
             client.close()
             if cluster is not None:
                 cluster.close()
 
 
-def _gather(completed, futures: dict, progress: bool) -> dict:
-    """Each finished future's row; a task lost with its workers is a failed row."""
+def _gather(completed, futures: dict, total: int, progress: bool,
+            on_finished: Callable[[], None] = lambda: None) -> dict:
+    """Each finished future's row; a task lost with its workers is a failed row.
+
+    ``on_finished`` is called after each finished task (to hand out the next ones).
+    """
     from tqdm import tqdm
 
     rows = {}
-    bar = tqdm(total=len(futures), desc="subjects", file=sys.stderr, disable=not progress,
+    bar = tqdm(total=total, desc="subjects", file=sys.stderr, disable=not progress,
                unit="subject")
     try:
         for future in completed:
@@ -180,6 +211,7 @@ def _gather(completed, futures: dict, progress: bool) -> dict:
             rows[name] = row
             bar.set_postfix_str(f"{name} {row['status']}", refresh=False)
             bar.update(1)
+            on_finished()
     finally:
         bar.close()
     return rows

@@ -37,17 +37,26 @@ def subjects(small_sample, tmp_path_factory):
 
 
 def kill_a_busy_worker(cluster, client, killed: list, delay: float = 2.0) -> None:
-    """Wait until a worker is running a subject, let it work ``delay`` s, then SIGKILL it."""
+    """Wait until a worker runs one of the good subjects, let it work ``delay`` s, then SIGKILL it.
+
+    Only a worker whose one task is still the same subject after ``delay`` is killed, and
+    never one running the broken subject (it fails within a second, and then its row says
+    "failed", rightly): the subject recorded is the one the killed worker was running.
+    """
+    def running():
+        return {address: keys[0] for address, keys in client.processing().items()
+                if len(keys) == 1 and "broken" not in keys[0]}
+
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
-        busy = {address: keys for address, keys in client.processing().items() if keys}
-        if busy:
+        first = running()
+        if first:
             time.sleep(delay)
-            busy = {address: keys for address, keys in client.processing().items() if keys}
+            still = {address: key for address, key in running().items() if first.get(address) == key}
             for nanny in cluster.workers.values():
                 address = getattr(nanny, "worker_address", None)
-                if address in busy and nanny.process is not None and nanny.process.pid:
-                    killed.append((busy[address][0], nanny.process.pid))
+                if address in still and nanny.process is not None and nanny.process.pid:
+                    killed.append((still[address], nanny.process.pid))
                     os.kill(nanny.process.pid, signal.SIGKILL)
                     return
         time.sleep(0.2)
