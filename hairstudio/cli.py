@@ -185,7 +185,7 @@ def _cmd_experiment(args) -> int:
 
     log = (lambda line: None) if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
     table = run_experiment(args.name, args.output, args.preset, args.cases, args.seeds,
-                           args.case_size, args.case_strands, log)
+                           args.case_size, args.case_strands, log, jobs=args.jobs)
     print(table)
     out = Path(args.output)
     print(f"wrote {out / (args.name + '.png')}, {out / (args.name + '_plot.png')} and "
@@ -380,6 +380,10 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument("--seeds", type=int, default=3, help="camera-noise: draws per level")
     experiment.add_argument("--case-size", type=int, default=800, help=argparse.SUPPRESS)
     experiment.add_argument("--case-strands", type=int, default=6000, help=argparse.SUPPRESS)
+    experiment.add_argument("--jobs", type=int, default=None, metavar="N",
+                            help="worker processes for the independent settings, Numba threads "
+                                 "shared out among them (default: one per core; 1: one after "
+                                 "another in this process)")
     experiment.add_argument("--quiet", action="store_true", help="no line per run")
     experiment.set_defaults(func=_cmd_experiment)
 

@@ -10,7 +10,8 @@ per setting, a column per input view and held-out 45-degree view, the truth on t
 - :mod:`.texture` — Figs. 5 and 8: blend vs synthesis vs synthesis without flow frames;
 - :mod:`.strands` — the paper's strands vs no refinement vs the simple growth;
 - :mod:`.cases` — the cases (the sample, procedural styles outside the database) and
-  what is measured; :mod:`.figures` — the grids and plots.
+  what is measured; :mod:`.figures` — the grids and plots; :mod:`.parallel` — each
+  experiment's settings as tasks, run here or in worker processes.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from hairstudio.core.errors import InputError
-from hairstudio.experiments import camera_noise, figures, meld, strands, texture, views
+from hairstudio.experiments import camera_noise, figures, meld, parallel, strands, texture, views
 from hairstudio.experiments.cases import CASE_NAMES, load_case
 from hairstudio.io.images import write_png
 from hairstudio.io.atomic import atomic_write
@@ -36,7 +37,7 @@ DEFAULT_CASES = {"camera-noise": ("sample",), "views": ("sample",), "meld": (),
 
 def run_experiment(name: str, out, preset: str = "full", case_names=None, seeds: int = 3,
                    case_size: int = 800, case_strands: int = 6000, log=print,
-                   options: dict | None = None) -> str:
+                   options: dict | None = None, jobs: int | None = 1) -> str:
     """Run experiment ``name``; write its files into ``out``; return its Markdown table.
 
     Parameters
@@ -56,32 +57,39 @@ def run_experiment(name: str, out, preset: str = "full", case_names=None, seeds:
     log : callable
         Gets a line per run.
     options : dict, optional
-        Passed on to the experiment's ``run`` (e.g. ``sigmas``, ``counts``, ``melds``: fewer
-        settings for a quick run; ``pipeline``: one whose result cache the runs share, so
-        settings that two experiments have in common are computed once).
+        Passed on to the experiment's ``tasks`` (e.g. ``sigmas``, ``counts``, ``melds``,
+        ``variants``: fewer settings for a quick run); ``pipeline``: one whose result cache
+        the runs share with ``jobs`` 1, so settings that two experiments have in common are
+        computed once.
+    jobs : int or None, default: 1
+        Worker processes for the independent settings (:mod:`.parallel`; None: one per
+        core); 1 runs them one after another in this process. The numbers do not depend
+        on it.
     """
     if name not in EXPERIMENTS:
         raise InputError(None, f"unknown experiment {name!r} (expected one of "
                                f"{', '.join(EXPERIMENTS)})")
-    from hairstudio.reconstruction import load_database
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    database = load_database("database")
+    module = EXPERIMENTS[name]
     names = tuple(case_names or DEFAULT_CASES[name])
     options = dict(options or {})
+    pipeline = options.pop("pipeline", None)
     if name == "meld":
         melds = options.get("melds") or meld.MELDS
         names = tuple(dict.fromkeys(c for pair in melds.values() for c in pair))
+    if name == "camera-noise":
+        options.setdefault("seeds", seeds)
     cases = {case: load_case(case, out, case_size, case_strands) for case in names}
     first = next(iter(cases.values()))
+    tasks = module.tasks(names, **options)
+    setup = parallel.Setup(preset, str(out), case_size, case_strands)
+    results = parallel.run_tasks(module, tasks, setup, cases, jobs or parallel.default_jobs(),
+                                 pipeline, log)
+    result = getattr(module, "collect", parallel.concatenate)(tasks, results, log)
     if name in ("camera-noise", "views", "texture"):
-        if name == "camera-noise":
-            options.setdefault("seeds", seeds)
-        result = EXPERIMENTS[name].run(first, preset, database, log=log, **options)
         truth_rows = [("truth", first.truth)]
     else:
-        result = EXPERIMENTS[name].run(cases, preset, database, log=log, **options)
         truth_rows = [(f"truth: {case.name}", case.truth) for case in cases.values()]
     rows = result["rows"]
     _write_json(out / f"{name}.json", {"experiment": name, "preset": preset,

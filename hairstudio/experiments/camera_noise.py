@@ -51,37 +51,51 @@ def noisy_capture(capture, head, kind: str, sigma: float, seed: int) -> Capture:
     return Capture(views, capture.path)
 
 
-def run(case, preset: str, database, seeds: int = 3, sigmas=None, log=print,
-        pipeline=None) -> dict:
-    """Every noise level and seed on ``case``; returns the rows and the figure's results.
+def tasks(case_names, seeds: int = 3, sigmas=None) -> list:
+    """One task per reconstruction: every noise level and seed on the first case.
 
-    ``pipeline``: one whose result cache the runs share (and add to).
+    The clean run (sigma 0) is one task whose row stands for each kind that has a level 0
+    (its ``"kinds"``); it is drawn with the first of them, as the sequential runs did.
     """
-    sigmas = sigmas or SIGMAS
-    rows, pictures, clean = [], {}, None
-    for kind, levels in sigmas.items():
-        for sigma in levels:
-            for seed in range(1 if sigma == 0 else seeds):
-                if sigma == 0 and clean is not None:
-                    rows.append({**clean, "kind": kind})
-                    continue
-                capture = noisy_capture(case.capture, case.head, kind, sigma, seed)
-                pipeline = build_pipeline(capture, case.head, preset, pipeline=pipeline,
-                                          database=database)
-                reconstruction, seconds = reconstruct(pipeline)
-                numbers = measure(reconstruction.strands, case.truth, case.capture, case.head)
-                row = {"kind": kind, "sigma": sigma, "seed": seed, "seconds": round(seconds, 1),
-                       **numbers}
-                rows.append(row)
-                if sigma == 0:
-                    clean = row
-                if seed == 0:
-                    pictures[f"{kind} {sigma} {UNITS[kind].split()[0]}"] = (
-                        reconstruction.strands, reconstruction.colors)
-                log(f"camera-noise {kind} sigma {sigma} seed {seed}: held-out IoU "
-                    f"{row['iou_held_out']:.3f}, error {row['error_held_out']:.2f} deg "
-                    f"({seconds:.0f} s)")
-    return {"rows": rows, "pictures": pictures}
+    settings = [(kind, sigma, seed) for kind, levels in (sigmas or SIGMAS).items()
+                for sigma in levels for seed in range(1 if sigma == 0 else seeds)]
+    clean = tuple(kind for kind, sigma, _ in settings if sigma == 0)
+    result = []
+    for kind, sigma, seed in settings:
+        if sigma == 0 and kind != clean[0]:
+            continue
+        result.append({"cases": (case_names[0],), "kind": kind, "sigma": sigma, "seed": seed,
+                       "kinds": clean if sigma == 0 else (kind,)})
+    return result
+
+
+def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print) -> dict:
+    """One noise draw on its case: its row and, for seed 0, the strands the figure draws."""
+    case = cases[task["cases"][0]]
+    kind, sigma, seed = task["kind"], task["sigma"], task["seed"]
+    capture = noisy_capture(case.capture, case.head, kind, sigma, seed)
+    pipeline = build_pipeline(capture, case.head, preset, pipeline=pipeline, database=database)
+    reconstruction, seconds = reconstruct(pipeline)
+    numbers = measure(reconstruction.strands, case.truth, case.capture, case.head)
+    row = {"kind": kind, "sigma": sigma, "seed": seed, "seconds": round(seconds, 1), **numbers}
+    pictures = {}
+    if seed == 0:
+        pictures[f"{kind} {sigma} {UNITS[kind].split()[0]}"] = (reconstruction.strands,
+                                                                reconstruction.colors)
+    log(f"camera-noise {kind} sigma {sigma} seed {seed}: held-out IoU "
+        f"{row['iou_held_out']:.3f}, error {row['error_held_out']:.2f} deg ({seconds:.0f} s)")
+    return {"row": row, "pictures": pictures}
+
+
+def collect(tasks: list, results: list, log=print) -> dict:
+    """The rows by kind, then level and seed (the clean row under each of its kinds)."""
+    by_kind: dict = {}
+    pictures = {}
+    for task, result in zip(tasks, results):
+        for kind in task["kinds"]:
+            by_kind.setdefault(kind, []).append({**result["row"], "kind": kind})
+        pictures.update(result["pictures"])
+    return {"rows": [row for rows in by_kind.values() for row in rows], "pictures": pictures}
 
 
 def summary(rows: list) -> dict:

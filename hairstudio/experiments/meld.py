@@ -28,33 +28,54 @@ def per_view(strands, cases_by_view: dict, head) -> dict:
     return numbers
 
 
-def run(cases: dict, preset: str, database, melds=None, log=print, pipeline=None) -> dict:
-    """``cases``: every case the melds name, by name."""
-    rows, pictures, unmelded = [], {}, {}
-    for label, (front_case, rest_case) in (melds or MELDS).items():
-        front, rest = cases[front_case], cases[rest_case]
-        for case in (front, rest):
-            if case.name not in unmelded:
-                pipeline = build_pipeline(case.capture, case.head, preset, pipeline=pipeline,
-                                          database=database)
-                reconstruction, _ = reconstruct(pipeline)
-                unmelded[case.name] = per_view(reconstruction.strands,
-                                               {v: case for v in case.capture.names}, case.head)
-        by_view = {name: (front if name == "front" else rest) for name in rest.capture.names}
-        capture = Capture(tuple(by_view[name].capture.view(name) for name in by_view),
-                          rest.capture.path)
-        pipeline = build_pipeline(capture, rest.head, preset, pipeline=pipeline, database=database)
-        reconstruction, seconds = reconstruct(pipeline)
-        views = per_view(reconstruction.strands, by_view, rest.head)
+def tasks(case_names, melds=None) -> list:
+    """The unmelded run of every case the melds name, then each meld."""
+    melds = melds or MELDS
+    unmelded = dict.fromkeys(case for pair in melds.values() for case in pair)
+    return ([{"cases": (case,), "meld": None} for case in unmelded]
+            + [{"cases": pair, "meld": label} for label, pair in melds.items()])
+
+
+def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print) -> dict:
+    """An unmelded run (its per-view numbers) or a meld (its per-view numbers and strands):
+    the front photo of ``cases[0]`` with the other photos of ``cases[1]``."""
+    if task["meld"] is None:
+        case = cases[task["cases"][0]]
+        pipeline = build_pipeline(case.capture, case.head, preset, pipeline=pipeline,
+                                  database=database)
+        reconstruction, _ = reconstruct(pipeline)
+        return {"case": case.name, "views": per_view(reconstruction.strands,
+                                                     {v: case for v in case.capture.names},
+                                                     case.head)}
+    front, rest = (cases[name] for name in task["cases"])
+    by_view = {name: (front if name == "front" else rest) for name in rest.capture.names}
+    capture = Capture(tuple(by_view[name].capture.view(name) for name in by_view),
+                      rest.capture.path)
+    pipeline = build_pipeline(capture, rest.head, preset, pipeline=pipeline, database=database)
+    reconstruction, seconds = reconstruct(pipeline)
+    return {"seconds": seconds, "views": per_view(reconstruction.strands, by_view, rest.head),
+            "picture": (reconstruction.strands, reconstruction.colors)}
+
+
+def collect(tasks: list, results: list, log=print) -> dict:
+    """A row per meld: each view against its own photo's truth and that case's unmelded run
+    (``ok``: IoU >= 0.9 and orientation error within 3 degrees of the unmelded run's)."""
+    unmelded = {result["case"]: result["views"] for task, result in zip(tasks, results)
+                if task["meld"] is None}
+    rows, pictures = [], {}
+    for task, result in zip(tasks, results):
+        if task["meld"] is None:
+            continue
+        label, views = task["meld"], result["views"]
         for name, numbers in views.items():
             alone = unmelded[numbers["case"]][name]
             numbers.update(iou_unmelded=alone["iou"], error_unmelded_deg=alone["error_deg"],
                            ok=bool(numbers["iou"] >= 0.9
                                    and numbers["error_deg"] <= alone["error_deg"] + 3.0))
-        rows.append({"meld": label, "front": front_case, "rest": rest_case,
-                     "seconds": round(seconds, 1), "views": views,
+        rows.append({"meld": label, "front": task["cases"][0], "rest": task["cases"][1],
+                     "seconds": round(result["seconds"], 1), "views": views,
                      "all_ok": all(v["ok"] for v in views.values())})
-        pictures[label] = (reconstruction.strands, reconstruction.colors)
+        pictures[label] = result["picture"]
         log(f"meld {label}: " + ", ".join(f"{n} IoU {v['iou']:.3f} err {v['error_deg']:.1f} "
                                           f"(alone {v['error_unmelded_deg']:.1f})"
                                           for n, v in views.items()))

@@ -34,30 +34,36 @@ def naive_run(case, reconstruction, preset: str):
                          NaiveParams(voxel=voxel, strand_count=count))
 
 
-def run(cases: dict, preset: str, database, log=print, pipeline=None) -> dict:
+def tasks(case_names) -> list:
+    """One task per case: its methods share everything up to the field."""
+    return [{"cases": (name,)} for name in case_names]
+
+
+def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print) -> dict:
+    """Every method of :data:`METHODS` and the naive baseline on the task's case."""
+    case = cases[task["cases"][0]]
     rows, pictures = [], {}
-    for case in cases.values():
-        for label, (method, changes) in METHODS.items():
-            overrides = strands_method_overrides(method)
-            for node, values in changes.items():
-                overrides[node].update(values)
-            pipeline = build_pipeline(case.capture, case.head, preset, overrides,
-                                      pipeline=pipeline, database=database)
-            reconstruction, seconds = reconstruct(pipeline)
-            numbers = measure(reconstruction.strands, case.truth, case.capture, case.head)
-            rows.append({"case": case.name, "method": label, "seconds": round(seconds, 1),
-                         **numbers})
-            pictures[f"{case.name}: {label}"] = (reconstruction.strands, reconstruction.colors)
-            log(f"strands {case.name} {label}: held-out error {numbers['error_held_out']:.2f} "
-                f"deg, F1 (4 mm) {numbers['f1_4mm']:.3f} ({seconds:.0f} s)")
-        started = time.perf_counter()
-        strands = naive_run(case, reconstruction, preset)
-        seconds = time.perf_counter() - started
-        numbers = measure(strands, case.truth, case.capture, case.head)
-        rows.append({"case": case.name, "method": NAIVE, "seconds": round(seconds, 1), **numbers})
-        pictures[f"{case.name}: {NAIVE}"] = (strands, None)
-        log(f"strands {case.name} {NAIVE}: held-out error {numbers['error_held_out']:.2f} "
+    for label, (method, changes) in METHODS.items():
+        overrides = strands_method_overrides(method)
+        for node, values in changes.items():
+            overrides[node].update(values)
+        pipeline = build_pipeline(case.capture, case.head, preset, overrides,
+                                  pipeline=pipeline, database=database)
+        reconstruction, seconds = reconstruct(pipeline)
+        numbers = measure(reconstruction.strands, case.truth, case.capture, case.head)
+        rows.append({"case": case.name, "method": label, "seconds": round(seconds, 1),
+                     **numbers})
+        pictures[f"{case.name}: {label}"] = (reconstruction.strands, reconstruction.colors)
+        log(f"strands {case.name} {label}: held-out error {numbers['error_held_out']:.2f} "
             f"deg, F1 (4 mm) {numbers['f1_4mm']:.3f} ({seconds:.0f} s)")
+    started = time.perf_counter()
+    strands = naive_run(case, reconstruction, preset)
+    seconds = time.perf_counter() - started
+    numbers = measure(strands, case.truth, case.capture, case.head)
+    rows.append({"case": case.name, "method": NAIVE, "seconds": round(seconds, 1), **numbers})
+    pictures[f"{case.name}: {NAIVE}"] = (strands, None)
+    log(f"strands {case.name} {NAIVE}: held-out error {numbers['error_held_out']:.2f} "
+        f"deg, F1 (4 mm) {numbers['f1_4mm']:.3f} ({seconds:.0f} s)")
     return {"rows": rows, "pictures": pictures}
 
 

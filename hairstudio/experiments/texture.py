@@ -19,13 +19,19 @@ VARIANTS = {"blend": {"method": "blend"},
             "synthesis, paper frames": {"method": "synthesis", "flow_frames": False}}
 
 
-def run(case, preset: str, database, log=print, pipeline=None, variants=None) -> dict:
-    """``variants``: labels of :data:`VARIANTS` to run (default all)."""
+def tasks(case_names, variants=None) -> list:
+    """One task: the variants (``variants``: labels of :data:`VARIANTS`, default all) share
+    everything upstream of the texture, so they run together on one cache."""
+    return [{"cases": (case_names[0],),
+             "variants": tuple(label for label in VARIANTS if variants is None or label in variants)}]
+
+
+def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print) -> dict:
+    """Each variant on the case: its row, its texture on G and its strands."""
+    case = cases[task["cases"][0]]
     rows, pictures, textures = [], {}, {}
-    for label, changes in VARIANTS.items():
-        if variants is not None and label not in variants:
-            continue
-        pipeline = build_pipeline(case.capture, case.head, preset, {"synthesize": changes},
+    for label in task["variants"]:
+        pipeline = build_pipeline(case.capture, case.head, preset, {"synthesize": VARIANTS[label]},
                                   pipeline=pipeline, database=database)
         reconstruction, seconds = reconstruct(pipeline)
         results = reconstruction.results

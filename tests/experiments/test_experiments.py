@@ -97,3 +97,37 @@ def test_unknown_experiment_and_case_exit_2(tmp_path, capsys):
         main(["experiment", "views", "-o", str(tmp_path), "--cases", "bald"])
     assert "invalid choice" in capsys.readouterr().err
     assert not np.any([p.suffix == ".png" for p in tmp_path.iterdir()])
+
+
+def test_workers_start_with_their_thread_counts():
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from hairstudio.experiments.parallel import THREAD_VARIABLES, thread_limits
+
+    before = {name: os.environ.get(name) for name in THREAD_VARIABLES}
+    with thread_limits(1), ProcessPoolExecutor(
+            1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        seen = [pool.submit(os.getenv, name).result() for name in THREAD_VARIABLES]
+    assert seen == ["1"] * len(THREAD_VARIABLES)
+    assert {name: os.environ.get(name) for name in THREAD_VARIABLES} == before
+
+
+def test_two_workers_give_the_same_files(out, shared):
+    """camera-noise with its clean run standing for two kinds: in this process (from the
+    module's cache when the test above ran) and in two worker processes."""
+    options = {"sigmas": {"direction": (0, 25), "in-plane": (0,)}}
+    tables = {jobs: run_experiment("camera-noise", out / f"jobs-{jobs}", "preview", seeds=1,
+                                   log=lambda _: None, jobs=jobs,
+                                   options={**options, **(shared if jobs == 1 else {})}, **TINY)
+              for jobs in (1, 2)}
+    assert tables[1] == tables[2]
+    rows = {jobs: files_of(out / f"jobs-{jobs}", "camera-noise") for jobs in (1, 2)}
+    assert [(r["kind"], r["sigma"]) for r in rows[2]] == [("direction", 0), ("direction", 25),
+                                                           ("in-plane", 0)]
+    for row in rows[1] + rows[2]:
+        row.pop("seconds")
+    assert rows[1] == rows[2]
+    for name in ("camera-noise.png", "camera-noise_plot.png"):
+        assert np.array_equal(read_image(out / "jobs-1" / name), read_image(out / "jobs-2" / name))
