@@ -17,7 +17,7 @@ from hairstudio.core.errors import InputError
 from hairstudio.head import HeadModel
 from hairstudio.io.images import write_png
 from hairstudio.io.strand_formats import read_data, read_ply_colors
-from hairstudio.render.turntable import FRAME_SIZE, four_views, render_frames, turntable_cameras
+from hairstudio.render.turntable import FRAME_SIZE, render_frames, turntable_cameras
 
 #: Picture formats by suffix.
 STILL_SUFFIXES = (".png",)
@@ -68,7 +68,7 @@ def write_movie(path: Path, frames: list) -> None:
 
 
 def write_turntable(out, strands, colors=None, head_mesh=None, frames: int = 36,
-                    size: int = FRAME_SIZE, progress=None) -> Path:
+                    size: int = FRAME_SIZE, progress=None, frame_mesh=None) -> Path:
     """``frames`` shaded views around the head as an animated GIF or MP4 (by ``out``'s suffix).
 
     Parameters
@@ -79,10 +79,14 @@ def write_turntable(out, strands, colors=None, head_mesh=None, frames: int = 36,
     colors : (M, 3) uint8 sRGB, optional
         The strands' vertex colours.
     head_mesh : TriangleMesh, optional
+        Drawn with the strands (the head, or the head and its body).
     frames, size : int
         Frames, and pixels of each (square) frame.
     progress : callable, optional
         ``progress(done, total)`` after each frame.
+    frame_mesh : TriangleMesh, optional
+        What the frames are fitted to with the strands (default ``head_mesh``): the head
+        alone keeps a body from shrinking the hair in the picture.
 
     Raises
     ------
@@ -92,7 +96,7 @@ def write_turntable(out, strands, colors=None, head_mesh=None, frames: int = 36,
     out = Path(out)
     if out.suffix.lower() not in MOVIE_SUFFIXES:
         raise InputError(out, f"expected a file ending in {' or '.join(MOVIE_SUFFIXES)}")
-    cameras = turntable_cameras(strands, head_mesh, frames, size)
+    cameras = turntable_cameras(strands, head_mesh if frame_mesh is None else frame_mesh, frames, size)
     write_movie(out, render_frames(strands, cameras, head_mesh, colors, progress))
     return out
 
@@ -132,9 +136,12 @@ def render_result(result_dir, out, turntable: bool = False, frames: int = 36,
     head = HeadModel.reference()
     try:
         if not turntable:
-            write_png(out, four_views(strands, head.mesh, colors, size))
+            # Framed on the hair and the head; the body is drawn where it falls.
+            cameras = turntable_cameras(strands, head.mesh, frames=4, size=size)
+            write_png(out, np.hstack(render_frames(strands, cameras, head.occluder, colors)))
         else:
-            write_turntable(out, strands, colors, head.mesh, frames, size, progress)
+            write_turntable(out, strands, colors, head.occluder, frames, size, progress,
+                            frame_mesh=head.mesh)
     except OSError as error:
         raise InputError(out, f"cannot write the picture ({error.strerror or error})") from error
     return out

@@ -102,8 +102,8 @@ class Reconstruction:
         (computed once; the report's IoU and ``compare.png`` share it)."""
         if view not in self._visible_masks:
             camera = self.results["cameras"][view]
-            head_depth = self.mesh_frame("head", head.mesh, view).depth.astype(np.float32)
-            self._visible_masks[view] = visible_hair_mask(self.strands, camera, head.mesh,
+            head_depth = self.mesh_frame("head", head.occluder, view).depth.astype(np.float32)
+            self._visible_masks[view] = visible_hair_mask(self.strands, camera, head.occluder,
                                                           frame=self.strand_frame(view),
                                                           head_depth=head_depth)
         return self._visible_masks[view]
@@ -115,10 +115,28 @@ class Reconstruction:
         return None if colored is None else colored.colors
 
 
-def load_inputs(cameras_json, head_path=None, scalp_path=None):
-    """Read the capture and the head; raises InputError on bad input."""
+#: ``--body`` value for no body at all: the head alone.
+NO_BODY = "none"
+
+
+def load_inputs(cameras_json, head_path=None, scalp_path=None, body_path=None):
+    """Read the capture and the head; raises InputError on bad input.
+
+    The reference head comes with the reference bust; ``body_path`` replaces it (or gives
+    ``head_path`` one: a user's head has no body unless one is given); ``"none"`` (the
+    :data:`NO_BODY` word) takes the head alone, for photos that show no body.
+    """
+    from hairstudio.head.model import load_body
+
+    no_body = body_path is not None and os.fspath(body_path) == NO_BODY
+    body = load_body(body_path) if body_path and not no_body else None
     capture = read_cameras(cameras_json)
-    head = HeadModel.load(head_path, scalp_path) if head_path else HeadModel.reference()
+    if head_path:
+        head = HeadModel.load(head_path, scalp_path).with_body(body)
+    elif no_body:
+        head = HeadModel.reference(body=False)
+    else:
+        head = HeadModel.reference() if body is None else HeadModel.reference().with_body(body)
     return capture, head
 
 
@@ -264,10 +282,10 @@ def _write_pictures(staging: Path, reconstruction: Reconstruction, capture, head
     shading = strand_shading(strands, vertex_colors=colors)  # the same in every view
     rows = []
     for view in capture.views:
-        preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.mesh,
+        preview = render_strands_shaded(strands, cameras[view.name], head_mesh=head.occluder,
                                         width_px=STRAND_WIDTH_PX, vertex_colors=colors,
                                         frame=reconstruction.strand_frame(view.name),
-                                        head_frame=reconstruction.mesh_frame("head", head.mesh,
+                                        head_frame=reconstruction.mesh_frame("head", head.occluder,
                                                                              view.name),
                                         shading=shading)
         write_png(staging / f"preview_{view.name}.png", preview)
@@ -276,7 +294,7 @@ def _write_pictures(staging: Path, reconstruction: Reconstruction, capture, head
                      report.get("views", {}).get(view.name, {}).get("iou")))
     for name, camera in preview_cameras(cameras, head).items():
         if name not in cameras:  # the sides no photo shows, drawn all the same
-            preview = render_strands_shaded(strands, camera, head_mesh=head.mesh,
+            preview = render_strands_shaded(strands, camera, head_mesh=head.occluder,
                                             width_px=STRAND_WIDTH_PX, vertex_colors=colors,
                                             shading=shading)
             write_png(staging / f"preview_{name}.png", preview)
@@ -324,9 +342,9 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
     model = results["retrieve"]
     views, head_masks, deformed_masks = {}, {}, {}
     for name, mask in masks.items():
-        # G_MC and G_DEF wrap the head: their silhouettes with the head's are compared
-        # with the hair mask's with the head's (what the deformation fits).
-        head_masks[name] = reconstruction.mesh_frame("head", head.mesh, name).covered
+        # G_MC and G_DEF wrap the head: their silhouettes with the head's (and body's) are
+        # compared with the hair mask's with the head's (what the deformation fits).
+        head_masks[name] = reconstruction.mesh_frame("head", head.occluder, name).covered
         deformed_masks[name] = reconstruction.mesh_frame("deform", results["deform"], name).covered
         smoothed = rasterize_mesh(results["smooth"], cameras[name]).covered
         with_head = mask | head_masks[name]
@@ -354,7 +372,7 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
         "hair_color": (None if reconstruction.colors is None or not len(reconstruction.colors)
                        else [int(c) for c in np.median(reconstruction.colors, axis=0)]),
         "retrieval_top": [{"model": name, "distance": round(distance, 4)} for name, distance in model.ranking],
-        "mask_consistency": mask_consistency(results["deform"], masks, cameras, head.mesh,
+        "mask_consistency": mask_consistency(results["deform"], masks, cameras, head.occluder,
                                              head_masks, deformed_masks),
         "cameras_file": capture.path,
     }
@@ -362,7 +380,7 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
 
 def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None = None,
                 seed: int = 0, shape: str = "database", texture: str = "synthesis",
-                refine: bool = True, head_path=None, scalp_path=None,
+                refine: bool = True, head_path=None, scalp_path=None, body_path=None,
                 on_event: Callable[[StageEvent], None] | None = None, strokes_path=None,
                 debug: bool = False, strands_method: str = "paper", obj: bool = False,
                 usd_ascii: bool = False) -> dict:
@@ -377,10 +395,11 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
     strokes; ``debug`` also writes ``OUTDIR/debug/`` (the direction texture in five views).
     ``strands_method`` is ``paper`` (field, guides, skinned fill, helix detail, mask
     constraint) or ``simple`` (the foundation's field and growth). ``obj`` also writes
-    ``hair.obj``; ``usd_ascii`` writes ``hair.usda`` instead of ``hair.usdc``.
+    ``hair.obj``; ``usd_ascii`` writes ``hair.usda`` instead of ``hair.usdc``. ``head_path``,
+    ``scalp_path`` and ``body_path`` are a user's own meshes (see :func:`load_inputs`).
     """
     started = time.perf_counter()
-    capture, head = load_inputs(cameras_json, head_path, scalp_path)
+    capture, head = load_inputs(cameras_json, head_path, scalp_path, body_path)
     strokes = load_strokes(cameras_json, capture, strokes_path)
     overrides = strands_method_overrides(strands_method)
     overrides["grow"]["seed"] = overrides["guides"]["seed"] = int(seed)

@@ -37,7 +37,8 @@ def small_sample(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def preview_run(tmp_path_factory):
-    """One headless reconstruction of the bundled sample (800x800) through the command line."""
+    """One headless reconstruction of the bundled sample (800x800) through the command line,
+    on the reference head and bust (the sample was grown and photographed with them)."""
     out = tmp_path_factory.mktemp("preview-run")
     status = main(["reconstruct", str(sample_dir() / "cameras.json"), "-o", str(out),
                    "--preset", "preview", "--seed", "3", "--quiet"])

@@ -2,7 +2,8 @@
 
 A case is a four-view capture with its truth strands: the bundled sample, or a procedural
 hairstyle outside the database (its own knobs, seed 202; the database's seeds are 1000 + i)
-rendered like the sample and built on first use under ``OUT/cases/``.
+rendered like the sample and built on first use under ``OUT/cases/``; ``shoulders`` is
+grown against the reference bust and photographed with it (long hair over the shoulders).
 """
 
 from __future__ import annotations
@@ -35,7 +36,13 @@ STYLES = {
                        wave_amplitude=0.004, wave_period=0.04, clump_radius=0.012),
     "sample-wavy": dict(length=0.2, parting="side", parting_offset=0.03, volume=0.014,
                         wave_amplitude=0.005, wave_period=0.045, clump_radius=0.012),
+    # Long enough to rest on the shoulders; framed to show them (BODY_CASES).
+    "shoulders": dict(length=0.42, parting="centre", volume=0.014, drape="front",
+                      wave_amplitude=0.003, wave_period=0.06),
 }
+#: Cases framed to show the bust (every case is grown against it and photographed with it):
+#: ``make_sample``'s ``span`` (metres the image's height covers) and ``centre``.
+BODY_CASES = {"shoulders": dict(span=0.7, centre=(0.0, -0.15, 0.0))}
 CASE_NAMES = ("sample", *STYLES)
 CASE_SEED = 202
 
@@ -67,11 +74,13 @@ def case_folder(name: str, out, size: int = 800, strand_count: int = 6000) -> Pa
         raise InputError(None, f"unknown case {name!r} (expected one of {', '.join(CASE_NAMES)})")
     from hairstudio.database.procedural import HairStyle
 
-    folder = Path(out) / "cases" / f"{name}-{size}px-{strand_count}"
+    # "-bust": made with the reference bust (cases made before it, on the head alone, are not reused).
+    folder = Path(out) / "cases" / f"{name}-{size}px-{strand_count}-bust"
     if not (folder / "cameras.json").is_file():
         style = None if name == "sample" else HairStyle(**STYLES[name])
         seed = {} if name == "sample" else {"seed": CASE_SEED}
-        make_sample(folder, strand_count=strand_count, size=size, style=style, **seed)
+        framing = BODY_CASES.get(name, {})
+        make_sample(folder, strand_count=strand_count, size=size, style=style, **seed, **framing)
     return folder
 
 
@@ -103,13 +112,13 @@ def measure(strands, truth, capture, head, input_views=None) -> dict:
         ``iou_input``, ``iou_held_out``, ``error_input``, ``error_held_out``, and
         ``f1_2mm``, ``f1_4mm``, ``directed_f1_10mm`` (strand F1 at (2 mm, 20 deg),
         (4 mm, 40 deg) and directed at (10 mm, 45 deg)), and ``inside_head`` (share of
-        the strand points more than 0.1 mm inside the head).
+        the strand points more than 0.1 mm inside the head or its body).
     """
     cameras = view_cameras(capture)
     if input_views is not None:
         cameras = {name: ("input" if name in input_views else "held-out", camera)
                    for name, (_, camera) in cameras.items()}
-    views = compare_views(strands, truth, cameras, head.mesh)
+    views = compare_views(strands, truth, cameras, head.occluder)
     scores = strand_scores(strands, truth, seed=0)["thresholds"]
     numbers = {"per_view": {name: {"kind": v["kind"], "iou": round(float(v["iou"]), 4),
                                 "error_deg": round(float(v["orientation_error_deg"]), 3)}

@@ -191,7 +191,7 @@ def naive_strands(images: dict, masks: dict, cameras: dict, head, params: NaiveP
         stack_mask[index, :h, :w] = hair_mask
         angle, confidence = orientation_field(images[name])
         angles[index, :h, :w], confidences[index, :h, :w] = angle, confidence
-        head_depths[index, :h, :w] = render_mesh_depth(head.mesh, camera)
+        head_depths[index, :h, :w] = render_mesh_depth(head.occluder, camera)  # and the body
         projections[index] = camera.P
         image_axes[index] = camera.right, camera.up
         depth_axes[index] = camera.direction

@@ -259,9 +259,10 @@ def turntable_dialog(window, path=None, done=None, frames: int = 36) -> None:
                                               "Animated GIF (*.gif);;MP4 movie (*.mp4)")
         if not path:
             return
-    head = window.session.head.mesh
+    head = window.session.head
     window.show_message(f"Rendering the turntable into {path} ...")
     _in_background(window, "_turntable_task",
-                   lambda: write_turntable(path, strands, colors, head, frames),
+                   lambda: write_turntable(path, strands, colors, head.occluder, frames,
+                                           frame_mesh=head.mesh),
                    "Cannot save the turntable", lambda written: window.show_message(f"Saved {written}"),
                    done)

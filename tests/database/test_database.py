@@ -66,11 +66,19 @@ def _occupied_at(model, points):
 # --- the generator and the style list ---------------------------------------------------
 
 def test_first_version_styles_grow_exactly_as_before():
-    head = HeadModel.reference()
-    strands = grow_style(head, HairStyle(**SAMPLE_STYLE), SAMPLE_STRANDS, seed=SAMPLE_SEED)
+    import hashlib
+
+    # The bundled sample is grown against the bust, as make_sample does ...
+    style = HairStyle(**SAMPLE_STYLE)
+    strands = grow_style(HeadModel.reference(), style, SAMPLE_STRANDS, seed=SAMPLE_SEED)
     truth = read_data(sample_dir() / "truth.data")
     assert np.array_equal(strands.offsets, truth.offsets)
     assert np.array_equal(strands.points, truth.points)
+    # ... and the database on the head alone: the same style grows the strands of the sample
+    # made before the bust (its truth.data's hash), so stored databases stay valid.
+    alone = grow_style(HeadModel.reference(body=False), style, SAMPLE_STRANDS, seed=SAMPLE_SEED)
+    digest = hashlib.blake2b(alone.points.tobytes() + alone.offsets.tobytes(), digest_size=8)
+    assert digest.hexdigest() == "ccfa4fcdd9b3bb05"
 
 
 def test_style_list_covers_the_knobs():
@@ -178,7 +186,7 @@ def test_models_are_distinct(built):
 
 
 def test_no_strand_vertex_inside_the_head(built):
-    head = HeadModel.reference()
+    head = HeadModel.reference(body=False)  # the database is grown on the head alone
     for model in built[1].models:
         points = model.strands.points
         near = head.signed_distance_volume().sample(points, fill=1.0) < 0.004
@@ -187,7 +195,7 @@ def test_no_strand_vertex_inside_the_head(built):
 
 
 def test_occupancy_holds_the_strands_and_not_the_head(built):
-    head = HeadModel.reference()
+    head = HeadModel.reference(body=False)
     distance = head.signed_distance_volume()
     for model in built[1].models:
         volume = model.occupancy
