@@ -43,10 +43,12 @@ def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print
         case = cases[task["cases"][0]]
         pipeline = build_pipeline(case.capture, case.head, preset, pipeline=pipeline,
                                   database=database)
-        reconstruction, _ = reconstruct(pipeline)
-        return {"case": case.name, "views": per_view(reconstruction.strands,
-                                                     {v: case for v in case.capture.names},
-                                                     case.head)}
+        reconstruction, seconds = reconstruct(pipeline)
+        views = per_view(reconstruction.strands, {v: case for v in case.capture.names}, case.head)
+        log(f"meld: {case.name} unmelded: " + ", ".join(
+            f"{n} IoU {v['iou']:.3f} err {v['error_deg']:.1f}" for n, v in views.items())
+            + f" ({seconds:.0f} s)")
+        return {"case": case.name, "views": views}
     front, rest = (cases[name] for name in task["cases"])
     by_view = {name: (front if name == "front" else rest) for name in rest.capture.names}
     capture = Capture(tuple(by_view[name].capture.view(name) for name in by_view),
