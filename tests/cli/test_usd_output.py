@@ -67,7 +67,7 @@ def test_blender_imports_native_hair(preview_run):
     assert {"surface_uv_coordinate", "groom_root_uv", "displayColor"} <= set(curves["attributes"])
     assert curves["surface_uv"] == "CURVE"
     meshes = {o["name"]: o for o in report["objects"] if o["type"] == "MESH"}
-    assert set(meshes) == {"head", "scalp"} and meshes["scalp"]["uv_maps"]
+    assert set(meshes) == {"head", "scalp", "body"} and meshes["scalp"]["uv_maps"]  # the bust too
     assert seconds < 60, seconds
     print(f"Blender {report['blender']}: {curves['curves']} curves, {curves['points']} points, "
           f"import {report['import_seconds']:.2f} s, check {seconds:.1f} s")
