@@ -128,7 +128,7 @@ def test_reconstruction_from_the_guesses_alone(anonymous_sample, preview_run, tm
     # Stricter: the guessed run's strands against the true masks through the true cameras.
     truth = read_cameras(sample_dir() / "cameras.json")
     ious = strand_mask_ious(read_data(out / "hair.data"), {v.name: v.hair_mask for v in truth.views},
-                            truth.cameras, HeadModel.reference().mesh)
+                            truth.cameras, HeadModel.reference().occluder)  # as the masks were made
     assert np.mean(list(ious.values())) >= mean(true) - 0.03
     for side in ("front", "back", "left", "right"):
         assert (out / f"preview_{side}.png").is_file()
