@@ -369,6 +369,15 @@ class EngineClient:
                                  "restarted the engine")
         return []
 
+    def recover(self, why: str) -> list:
+        """After an unexpected error in :meth:`pump`: kill the worker (the next pump starts a
+        fresh one) and end its runs as ``lost`` (the sessions run them again)."""
+        try:
+            return self._restart(why, "lost")
+        except Exception:  # noqa: BLE001 - the process or pipe may be half gone
+            self._process = self._connection = None
+            return [("log", why)]
+
     def _restart(self, why: str, status: str = "cancelled") -> list:
         """Kill the worker (the next :meth:`pump` starts a fresh one); its runs end with
         ``status``: ``cancelled`` (a stage did not honour a cancel), ``lost`` (the worker

@@ -23,7 +23,12 @@ class _Bridge(QThread):
 
     def run(self) -> None:
         while not self.isInterruptionRequested():
-            for message in self.client.pump(0.02):
+            try:
+                messages = self.client.pump(0.02)
+            except Exception as error:  # noqa: BLE001 - a dead bridge would leave every window waiting
+                messages = self.client.recover(f"the engine failed ({type(error).__name__}: "
+                                               f"{error}); restarted it")
+            for message in messages:
                 self.arrived.emit(message)
         self.client.close()
 
