@@ -98,26 +98,41 @@ def plot(path, series: dict, xlabel: str, ylabels: dict, title: str, x_ticks=Non
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(1, len(ylabels), figsize=(4.2 * len(ylabels), 3.4), squeeze=False)
+    # The legend goes below the panels, where it covers no bar or point.
+    columns = len(series) if sum(len(label) for label in series) <= 80 else 2
+    legend_height = 0.1 + 0.2 * -(-len(series) // max(1, columns))
+    figure, axes = plt.subplots(1, len(ylabels), figsize=(4.2 * len(ylabels), 3.4 + legend_height),
+                                squeeze=False)
     for axis, (quantity, ylabel) in zip(axes[0], ylabels.items()):
+        means = []
         for line_index, (label, quantities) in enumerate(series.items()):
             if quantity not in quantities:
                 continue
             x, mean, spread = quantities[quantity]
             x, mean = np.asarray(x, float), np.asarray(mean, float)
+            means.append(mean)
             if kind == "bar":
                 width = 0.8 / max(1, len(series))
                 axis.bar(x + (line_index - (len(series) - 1) / 2) * width, mean, width, label=label,
                          yerr=spread)
             else:
                 axis.errorbar(x, mean, yerr=spread, marker="o", capsize=3, label=label)
+        if kind == "bar" and means:
+            # Bars of 0.88 and 0.90 look the same from zero: start the axis near the lowest.
+            values = np.concatenate(means)
+            values = values[np.isfinite(values)]
+            if values.size:
+                low, high = float(values.min()), float(values.max())
+                axis.set_ylim(bottom=max(0.0, low - 0.5 * (high - low) - 0.01 * abs(high)))
         axis.set_xlabel(xlabel)
         axis.set_ylabel(ylabel)
         axis.grid(alpha=0.3)
         if x_ticks is not None:
             axis.set_xticks(range(len(x_ticks)), x_ticks, rotation=20)
-    axes[0][0].legend(fontsize=8)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="lower center", ncol=max(1, columns),
+                  fontsize=8, frameon=False)
     figure.suptitle(title)
-    figure.tight_layout()
+    figure.tight_layout(rect=(0, legend_height / figure.get_figheight(), 1, 1))
     figure.savefig(path, dpi=110)
     plt.close(figure)

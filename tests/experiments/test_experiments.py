@@ -117,7 +117,10 @@ def test_workers_start_with_their_thread_counts():
 @pytest.mark.xfail(strict=False, reason=(
     "known, not yet explained: in one of two full-suite runs of session 7 the clean run's "
     "numbers in this process (from the module's shared cache) differed from the workers' in "
-    "the 2nd-3rd decimal (held-out IoU 0.875 against 0.861); alone it passes"))
+    "the 2nd-3rd decimal (held-out IoU 0.875 against 0.861); alone it passes. Ruled out in "
+    "session 8: the thread count, the hash seed, results changed in place after their stage, "
+    "the case and database builds (each byte-identical when repeated), the test folders that "
+    "run before this one"))
 def test_two_workers_give_the_same_files(out, shared):
     """camera-noise with its clean run standing for two kinds: in this process (from the
     module's cache when the test above ran) and in two worker processes."""
