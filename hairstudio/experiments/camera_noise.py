@@ -3,7 +3,10 @@
 Every view's direction is turned by a random yaw and pitch (about the head's centre), each
 normal with sigma degrees; separately, every view is shifted and scaled in its image plane by
 sigma per cent of the image height. The photos and masks stay as they are; the results are
-measured with the true cameras, so the numbers say what the noise costs.
+measured with the true cameras, so the numbers say what the noise costs. The kind
+``direction, refined`` draws the same turns as ``direction`` and reconstructs with the
+``cameras`` stage's ``refine`` on (each view turned back until the bust fits the photo's
+outline, :mod:`hairstudio.stages.inputs.camera_fit`).
 """
 
 from __future__ import annotations
@@ -11,35 +14,33 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from hairstudio.core.capture import Capture
 from hairstudio.experiments.cases import measure, reconstruct
+from hairstudio.stages.inputs.camera_fit import turned_camera
 from hairstudio.stages.graph import build_pipeline
 
 #: Noise levels: degrees on the view directions, per cent of the image height in the plane.
-SIGMAS = {"direction": (0, 5, 10, 25), "in-plane": (0, 1, 2, 5)}
-UNITS = {"direction": "deg", "in-plane": "% of the image"}
+SIGMAS = {"direction": (0, 5, 10, 25), "in-plane": (0, 1, 2, 5),
+          "direction, refined": (0, 10, 25)}
+UNITS = {"direction": "deg", "in-plane": "% of the image", "direction, refined": "deg"}
+#: Kinds whose cameras the ``cameras`` stage refines against the photos' outlines.
+REFINED = ("direction, refined",)
 
 
 def noisy_camera(camera, kind: str, sigma: float, rng: np.random.Generator, centre):
-    """``camera`` with noise of ``kind`` (``direction`` or ``in-plane``) and size ``sigma``."""
-    P = camera.P.copy()
-    if kind == "direction":
+    """``camera`` with noise of ``kind`` (``direction``, ``direction, refined`` or
+    ``in-plane``) and size ``sigma``."""
+    if kind in ("direction",) + REFINED:
         yaw, pitch = np.radians(rng.normal(0.0, sigma, 2))
-        turn = (Rotation.from_rotvec(yaw * np.array([0.0, 1.0, 0.0]))
-                * Rotation.from_rotvec(pitch * camera.right)).as_matrix()
-        P[:, :3] = camera.P[:, :3] @ turn.T
-        P[:, 3] = camera.P[:, 3] + (camera.P[:, :3] - P[:, :3]) @ centre
-        direction = turn @ camera.direction
-    else:
-        shift = rng.normal(0.0, sigma / 100 * camera.height, 2)
-        scale = 1.0 + rng.normal(0.0, sigma / 100)
-        middle = np.array([(camera.width - 1) / 2, (camera.height - 1) / 2])
-        P[:, :3] *= scale
-        P[:, 3] = scale * (camera.P[:, 3] - middle) + middle + shift
-        direction = camera.direction
-    return type(camera)(camera.name, P, direction, camera.width, camera.height)
+        return turned_camera(camera, yaw, pitch, centre)
+    P = camera.P.copy()
+    shift = rng.normal(0.0, sigma / 100 * camera.height, 2)
+    scale = 1.0 + rng.normal(0.0, sigma / 100)
+    middle = np.array([(camera.width - 1) / 2, (camera.height - 1) / 2])
+    P[:, :3] *= scale
+    P[:, 3] = scale * (camera.P[:, 3] - middle) + middle + shift
+    return type(camera)(camera.name, P, camera.direction, camera.width, camera.height)
 
 
 def noisy_capture(capture, head, kind: str, sigma: float, seed: int) -> Capture:
@@ -59,13 +60,16 @@ def tasks(case_names, seeds: int = 3, sigmas=None) -> list:
     """
     settings = [(kind, sigma, seed) for kind, levels in (sigmas or SIGMAS).items()
                 for sigma in levels for seed in range(1 if sigma == 0 else seeds)]
-    clean = tuple(kind for kind, sigma, _ in settings if sigma == 0)
+    # A refined kind's clean run is a reconstruction of its own (the refinement may turn
+    # even a true camera); the other kinds share one.
+    clean = tuple(kind for kind, sigma, _ in settings if sigma == 0 and kind not in REFINED)
     result = []
     for kind, sigma, seed in settings:
-        if sigma == 0 and kind != clean[0]:
+        shared = sigma == 0 and kind not in REFINED
+        if shared and kind != clean[0]:
             continue
         result.append({"cases": (case_names[0],), "kind": kind, "sigma": sigma, "seed": seed,
-                       "kinds": clean if sigma == 0 else (kind,)})
+                       "kinds": clean if shared else (kind,)})
     return result
 
 
@@ -74,7 +78,9 @@ def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print
     case = cases[task["cases"][0]]
     kind, sigma, seed = task["kind"], task["sigma"], task["seed"]
     capture = noisy_capture(case.capture, case.head, kind, sigma, seed)
-    pipeline = build_pipeline(capture, case.head, preset, pipeline=pipeline, database=database)
+    overrides = {"cameras": {"refine": True}} if kind in REFINED else None
+    pipeline = build_pipeline(capture, case.head, preset, overrides, pipeline=pipeline,
+                              database=database)
     reconstruction, seconds = reconstruct(pipeline)
     numbers = measure(reconstruction.strands, case.truth, case.capture, case.head)
     row = {"kind": kind, "sigma": sigma, "seed": seed, "seconds": round(seconds, 1), **numbers}

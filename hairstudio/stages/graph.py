@@ -38,7 +38,7 @@ COLOR_NODE = "color"
 #: Node name -> (stage, bindings of its inputs to sources or nodes).
 GRAPH = {
     "segment": (Segment(), {}),
-    "cameras": (Cameras(), {}),
+    "cameras": (Cameras(), {"masks": "segment"}),
     "retrieve": (Retrieve(), {"masks": "segment"}),
     "smooth": (Smooth(), {"model": "retrieve"}),
     "deform": (Deform(), {"smoothed": "smooth", "masks": "segment"}),

@@ -138,3 +138,13 @@ def test_two_workers_give_the_same_files(out, shared):
     assert rows[1] == rows[2]
     for name in ("camera-noise.png", "camera-noise_plot.png"):
         assert np.array_equal(read_image(out / "jobs-1" / name), read_image(out / "jobs-2" / name))
+
+
+def test_a_refined_kind_has_its_own_clean_run():
+    from hairstudio.experiments import camera_noise
+
+    tasks = camera_noise.tasks(["sample"], seeds=2, sigmas={
+        "direction": (0, 25), "in-plane": (0,), "direction, refined": (0, 25)})
+    clean = [t for t in tasks if t["sigma"] == 0]
+    assert [t["kinds"] for t in clean] == [("direction", "in-plane"), ("direction, refined",)]
+    assert sum(t["kind"] == "direction, refined" for t in tasks) == 3

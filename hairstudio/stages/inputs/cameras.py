@@ -2,7 +2,8 @@
 
 The cameras come from ``cameras.json``; the user's adjustments (translate, scale, rotate
 the view's contour in its image plane) are parameters, so they are cached and undone like
-any edit.
+any edit. With ``refine`` each view's direction is then turned until the reference bust
+fits the person's outline in the photo (:mod:`.camera_fit`; photos on a plain background).
 """
 
 from __future__ import annotations
@@ -49,9 +50,27 @@ class CamerasParams:
     Attributes
     ----------
     adjustments : tuple of CameraAdjustment, default: ()
+    refine : bool, default: False
+        Turn each view's direction (yaw and pitch about the head) until the head and bust,
+        drawn with the hair mask, cover the person's outline in the photo best. Only photos
+        on a plain background have that outline; a view is kept unless the turn gains at
+        least ``refine_min_gain`` of overlap (IoU) and reaches ``refine_min_iou``. Off by
+        default: it assumes the person is built like the reference bust.
+    refine_range_degrees : float, default: 40
+        Largest turn tried each way, in yaw and in pitch.
+    refine_min_gain : float, default: 0.003
+        A view is turned only when that raises the outline's overlap (IoU) by this much
+        (at the true cameras of the sample the best turn gains at most 0.001).
+    refine_min_iou : float, default: 0.9
+        ... and only when the overlap it reaches is at least this: a poorer fit says the
+        bust or the outline is not to be trusted.
     """
 
     adjustments: tuple = ()
+    refine: bool = False
+    refine_range_degrees: float = 40.0
+    refine_min_gain: float = 0.003
+    refine_min_iou: float = 0.9
 
 
 def adjusted_camera(camera, adjustment: CameraAdjustment):
@@ -78,8 +97,8 @@ def adjusted_camera(camera, adjustment: CameraAdjustment):
 class Cameras(Stage):
     """The cameras of the views, with the user's adjustments applied."""
 
-    name, version = "cameras", 1
-    inputs = ("capture",)
+    name, version = "cameras", 2
+    inputs = ("capture", "masks", "head")
     Params = CamerasParams
 
     def run(self, inputs, params: CamerasParams):
@@ -89,4 +108,32 @@ class Cameras(Stage):
         for adjustment in params.adjustments:
             if adjustment.view in cameras:
                 cameras[adjustment.view] = adjusted_camera(cameras[adjustment.view], adjustment)
+        if params.refine:
+            cameras = yield from refine_cameras(capture, inputs["masks"], inputs["head"], cameras,
+                                                params)
         return cameras
+
+
+def refine_cameras(capture, masks: dict, head, cameras: dict, params: CamerasParams):
+    """Each view's camera turned to fit the bust to the photo's outline (a generator).
+
+    Returns the cameras by view name; a view without a plain background keeps its camera.
+    """
+    from hairstudio.stages.inputs.camera_fit import (fit_view_direction, person_silhouette,
+                                                     turned_camera)
+
+    result = dict(cameras)
+    views = [view for view in capture.views if view.name in masks]
+    for index, view in enumerate(views):
+        person = person_silhouette(view.image)
+        if person is None:
+            yield Progress(index / len(views), f"{view.name}: kept (no plain background)")
+            continue
+        fit = fit_view_direction(result[view.name], masks[view.name], person, head.occluder,
+                                 head.centre, params.refine_range_degrees,
+                                 min_gain=params.refine_min_gain, min_iou=params.refine_min_iou)
+        if fit.accepted:
+            result[view.name] = turned_camera(result[view.name], np.radians(fit.yaw_degrees),
+                                              np.radians(fit.pitch_degrees), head.centre)
+        yield Progress((index + 1) / len(views), f"{view.name}: {fit.reason}")
+    return result
