@@ -25,6 +25,10 @@ def _add_reconstruct_options(parser: argparse.ArgumentParser) -> None:
                         help="hair texture: multi-source patch-based synthesis (paper Secs. "
                              "4.2-4.3), or the photos projected and blended (baseline)")
     parser.add_argument("--no-refine", action="store_true", help="skip strand detail refinement")
+    parser.add_argument("--refine-cameras", action="store_true",
+                        help="turn each view's camera until the reference bust fits the person's "
+                             "outline in the photo (photos on a plain background; a view that "
+                             "does not fit clearly better is kept)")
     parser.add_argument("--strands-method", choices=("paper", "simple"), default="paper",
                         help="paper: direction and normal fields, guide strands, skinned fill, "
                              "helix detail and the mask constraint (Sec. 4.4-4.6); simple: the "
@@ -58,7 +62,8 @@ def _run_reconstruct(cameras_json, out_dir, args) -> int:
                              refine=not args.no_refine, head_path=args.head,
                              scalp_path=args.scalp, body_path=args.body, on_event=bar, strokes_path=args.strokes,
                              debug=args.debug, strands_method=args.strands_method,
-                             obj=args.obj, usd_ascii=args.usd_ascii)
+                             obj=args.obj, usd_ascii=args.usd_ascii,
+                             refine_cameras=args.refine_cameras)
     finally:
         bar.close()
     ious = ", ".join(f"{name} {view['iou']:.3f}" for name, view in report["views"].items())

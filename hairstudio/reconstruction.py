@@ -456,7 +456,7 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
                 refine: bool = True, head_path=None, scalp_path=None, body_path=None,
                 on_event: Callable[[StageEvent], None] | None = None, strokes_path=None,
                 debug: bool = False, strands_method: str = "paper", obj: bool = False,
-                usd_ascii: bool = False) -> dict:
+                usd_ascii: bool = False, refine_cameras: bool = False) -> dict:
     """Reconstruct the hair of ``cameras_json`` into ``out_dir``; returns the report.
 
     Raises
@@ -468,7 +468,9 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
     strokes; ``debug`` also writes ``OUTDIR/debug/`` (the direction texture in five views).
     ``strands_method`` is ``paper`` (field, guides, skinned fill, helix detail, mask
     constraint) or ``simple`` (the foundation's field and growth). ``obj`` also writes
-    ``hair.obj``; ``usd_ascii`` writes ``hair.usda`` instead of ``hair.usdc``. ``head_path``,
+    ``hair.obj``; ``usd_ascii`` writes ``hair.usda`` instead of ``hair.usdc``.
+    ``refine_cameras`` turns each view until the bust fits the photo's outline (the
+    ``cameras`` stage's ``refine``). ``head_path``,
     ``scalp_path`` and ``body_path`` are a user's own meshes (see :func:`load_inputs`).
     """
     started = time.perf_counter()
@@ -477,7 +479,8 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
     overrides = strands_method_overrides(strands_method)
     overrides["grow"]["seed"] = overrides["guides"]["seed"] = int(seed)
     overrides["refine"]["enabled"] = bool(refine)
-    overrides.update({"retrieve": {"method": shape}, "synthesize": {"method": texture, "seed": int(seed)}})
+    overrides.update({"retrieve": {"method": shape}, "synthesize": {"method": texture, "seed": int(seed)},
+                      "cameras": {"refine": bool(refine_cameras)}})
     if strands is not None:
         if strands <= 0:
             raise InputError(None, f"--strands must be positive (got {strands})")
@@ -490,7 +493,8 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
     pipeline = build_pipeline(capture, head, preset, overrides, database=load_database(shape))
     reconstruction = run_pipeline(pipeline, on_event)
     options = {"strands": strands, "seed": seed, "shape": shape, "texture": texture, "refine": refine,
-               "strands_method": strands_method, "direction_strokes": len(strokes.direction_strokes()),
+               "strands_method": strands_method, "refine_cameras": bool(refine_cameras),
+               "direction_strokes": len(strokes.direction_strokes()),
                "segment_strokes": len(strokes.segment_strokes())}
     if debug:
         write_debug(out_dir, reconstruction)

@@ -272,3 +272,34 @@ def test_a_missing_user_head_is_a_clear_error(tmp_path, capsys):
                            "--head", str(tmp_path / "nohead.obj")], capsys)
     assert status == 2 and "nohead.obj" in err
 
+
+
+def test_refine_cameras_turns_a_wrong_view_back(small_sample, tmp_path):
+    """``--refine-cameras`` on the small sample with its left camera turned by 20 degrees:
+    the reconstruction fits the left mask better than without the flag."""
+    from hairstudio.eval.masks import strand_mask_ious
+    from hairstudio.io.cameras_file import read_cameras
+    from hairstudio.stages.inputs.camera_fit import turned_camera
+
+    document = json.loads((small_sample / "cameras.json").read_text())
+    capture, head = read_cameras(small_sample / "cameras.json"), HeadModel.reference()
+    wrong = turned_camera(capture.cameras["left"], np.radians(20.0), 0.0, head.centre)
+    for entry in document["views"]:
+        entry["image"] = str(small_sample / entry["image"])
+        entry["mask"] = str(small_sample / entry["mask"])
+        if entry["name"] == "left":
+            entry["P"], entry["direction"] = wrong.P.tolist(), wrong.direction.tolist()
+    cameras_json = tmp_path / "cameras.json"
+    cameras_json.write_text(json.dumps(document))
+    ious = {}
+    for flag in ([], ["--refine-cameras"]):
+        out = tmp_path / ("refined" if flag else "plain")
+        assert main(["reconstruct", str(cameras_json), "-o", str(out), "--preset", "preview",
+                     "--strands", "800", "--quiet", *flag]) == 0
+        report = json.loads((out / "report.json").read_text())
+        assert report["options"]["refine_cameras"] is bool(flag)
+        # Through the true cameras: the strands grown for the wrong left camera miss.
+        ious[bool(flag)] = np.mean(list(strand_mask_ious(
+            read_data(out / "hair.data"), {v.name: v.hair_mask for v in capture.views},
+            capture.cameras, head.occluder).values()))
+    assert ious[True] > ious[False] + 0.01
