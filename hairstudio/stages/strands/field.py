@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage, sparse
 from scipy.sparse.linalg import cg
+from scipy.spatial import cKDTree
 
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.volume import Volume
@@ -47,6 +48,17 @@ class FieldParams:
         Weight of the scalp-normal constraints. Heavier pushes the strands straight out of
         the scalp, away from where hair lies (0.5 -> 0.2 at 4 mm voxels: held-out F1 at
         4 mm 0.73 -> 0.78 on the short case); 0 leaves them flat on it.
+    scalp_tilt_degrees : float, default: 75
+        ``paper``: how far the scalp constraint's target leans from the scalp's normal
+        toward the hair's flow there (the direction texture of the nearest hair surface,
+        laid into the scalp's tangent plane): hair leaves the scalp at a slant and lies
+        along the head.
+        0: straight along the normal, which in hair lying a few millimetres thick on the
+        head (a bun's) makes the whole layer point out of the scalp, and guides leave it
+        within a few steps (issue 13, at ``preview``, with the guides' first step free to
+        turn: on the bun 0 -> 75 degrees took input IoU from 0.73 to 0.91 and F1 at 4 mm
+        from 0.55 to 0.65; 70, 75 and 80 gave mean input IoUs of 0.900, 0.904 and 0.903 on
+        the four tuning cases shoulders, bun, curly and short). ``simple`` ignores it.
     min_confidence : float, default: 0.05
         Texels below this confidence constrain nothing.
     solver_iterations : int, default: 300
@@ -68,6 +80,7 @@ class FieldParams:
     spacing: float = 0.0025
     surface_weight: float = 1.0
     scalp_weight: float = 0.2
+    scalp_tilt_degrees: float = 75.0
     min_confidence: float = 0.05
     solver_iterations: int = 300
     grow_voxels: int = 2
@@ -174,11 +187,50 @@ def hair_volume(deformed, head, masks, cameras, params: FieldParams):
     return grid, hair, domain, head_distance
 
 
+def scalp_targets(normals: np.ndarray, points: np.ndarray, grid, texel_sum: np.ndarray,
+                  texel_weight: np.ndarray, tilt_degrees: float) -> np.ndarray:
+    """The scalp constraint's unit targets: the normals leaned toward the hair's flow.
+
+    Parameters
+    ----------
+    normals : (N, 3) float64
+        The scalp's unit normals.
+    points : (N, 3) float64
+        The scalp points, metres.
+    grid : Volume
+        The field's grid.
+    texel_sum, texel_weight : (NX, NY, NZ, 3), (NX, NY, NZ) float64
+        The direction texture splatted onto the grid (weighted sums, and weights).
+    tilt_degrees : float
+        Each target leans this far from its normal toward the mean direction of the voxel
+        holding texels nearest to its point, less that direction's normal part; a target
+        whose flow runs along the normal stays the normal. 0: the normals.
+
+    Returns
+    -------
+    (N, 3) float64
+    """
+    if tilt_degrees <= 0 or not len(points) or not (texel_weight > 0).any():
+        return normals
+    cells = np.argwhere(texel_weight > 0)
+    flow = texel_sum[tuple(cells.T)] / texel_weight[tuple(cells.T)][:, None]
+    _, nearest = cKDTree(grid.origin + grid.spacing * cells).query(points)
+    flow = flow[nearest]
+    tangent = flow - (flow * normals).sum(axis=1, keepdims=True) * normals
+    length = np.linalg.norm(tangent, axis=1)
+    ok = length > 0.1
+    tilt = np.radians(min(float(tilt_degrees), 90.0))
+    result = normals.copy()
+    result[ok] = np.cos(tilt) * normals[ok] + np.sin(tilt) * tangent[ok] / length[ok, None]
+    return result
+
+
 def direction_constraints(grid, domain, surface, directions, head, params: FieldParams):
     """Targets and weights of the direction field.
 
     The direction texture on the surface (weighted by confidence), and right above the
-    scalp the scalp's normal (the hair leaves the scalp along it).
+    scalp the scalp's normal (the hair leaves the scalp along it), leaned toward the
+    texture's flow by ``scalp_tilt_degrees`` (:func:`scalp_targets`).
 
     Returns
     -------
@@ -199,7 +251,10 @@ def direction_constraints(grid, domain, surface, directions, head, params: Field
     lifted = scalp_points + 1.0 * params.spacing * scalp_normals
     scalp_index = np.clip(np.rint(grid.to_index(lifted)).astype(np.int64), 0, np.array(grid.shape) - 1)
     keep = domain[tuple(scalp_index.T)]
-    scalp_sum, scalp_weight = _splat(grid.shape, scalp_index[keep], scalp_normals[keep],
+    tilt = params.scalp_tilt_degrees if params.method == "paper" else 0.0
+    scalp_directions = scalp_targets(scalp_normals[keep], scalp_points[keep], grid, vector_sum,
+                                     weight_sum, tilt)
+    scalp_sum, scalp_weight = _splat(grid.shape, scalp_index[keep], scalp_directions,
                                      np.full(keep.sum(), params.scalp_weight))
     vector_sum += scalp_sum
     weight_sum += scalp_weight
@@ -271,7 +326,7 @@ def build_field(deformed, surface, directions, head, masks, cameras, params: Fie
 class Field(Stage):
     """3D direction field (and, for the paper's method, the normal volume)."""
 
-    name, version = "field", 4
+    name, version = "field", 5
     inputs = ("deformed", "surface", "directions", "head", "masks", "cameras")
     Params = FieldParams
 

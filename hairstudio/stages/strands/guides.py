@@ -67,8 +67,11 @@ class GuidesParams:
         Occupancy above which a point is in the hair volume (0.5 is its surface).
     root_steps : int, default: 2
         Steps that lean on the previous direction (the first on the scalp's normal).
-    coverage_fraction : float, default: 0.2
-        Share of ``count`` kept for coverage guides (0: blue-noise roots only).
+    coverage_fraction : float, default: 0.4
+        Share of ``count`` kept for coverage guides (0: blue-noise roots only). Issue 13 at
+        ``preview``, with the field's ``scalp_tilt_degrees`` 75: 0.2 -> 0.4 took the mean
+        input IoU of shoulders, bun, curly and short from 0.894 to 0.904 (F1 at 4 mm 0.715
+        -> 0.713); the budget is seldom all used.
     coverage_radius : float, default: 0.006
         Hair farther than this from every guide is uncovered, metres.
     coverage_slide_degrees : float, default: 45
@@ -109,7 +112,7 @@ class GuidesParams:
     head_margin: float = 0.0015
     inside_level: float = 0.35
     root_steps: int = 2
-    coverage_fraction: float = 0.2
+    coverage_fraction: float = 0.4
     coverage_radius: float = 0.006
     coverage_slide_degrees: float = 45.0
     max_slide_degrees: float = 15.0
@@ -406,7 +409,7 @@ def grow_guides(field, head, params: GuidesParams):
 class Guides(Stage):
     """Guide strands from blue-noise roots, integrated through the field."""
 
-    name, version = "guides", 4
+    name, version = "guides", 5
     inputs = ("field", "head")
     Params = GuidesParams
 

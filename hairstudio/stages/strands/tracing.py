@@ -222,7 +222,8 @@ def integrate_strands(roots, root_normals, direction, occupancy, field_origin, f
     field heads out of the hair: it ends). Where the boundary faces up or down (its normal
     within 45 degrees of vertical: the hair's lower end, or its top) the limit is
     ``cos_max_slide_floor``, so strands end at the hair's tips instead of crawling along them. A strand also ends on a turn sharper than
-    ``cos_max_turn`` or where the field vanishes.
+    ``cos_max_turn`` (from its second step on: the first turns from the root's heading) or
+    where the field vanishes.
 
     Parameters
     ----------
@@ -290,7 +291,9 @@ def integrate_strands(roots, root_normals, direction, occupancy, field_origin, f
             if _scalar(head_distance, head_origin, head_spacing, nx, ny, nz, 1.0) < head_margin:
                 break
             ux, uy, uz = dx / length, dy / length, dz / length
-            if ux * prev_x + uy * prev_y + uz * prev_z < cos_max_turn:
+            # The first step has no step before it (its heading is the scalp's normal): a
+            # field that leaves the scalp at a slant may turn it by more than a bend could.
+            if i > 0 and ux * prev_x + uy * prev_y + uz * prev_z < cos_max_turn:
                 break
             px, py, pz = nx, ny, nz
             prev_x, prev_y, prev_z = ux, uy, uz

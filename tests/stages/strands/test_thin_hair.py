@@ -1,0 +1,129 @@
+"""Hair lying thin on the head (issue 13: the bun's bald patches).
+
+The field's scalp constraint sat one voxel above the scalp and pointed along its normal. In
+hair a few millimetres thick that voxel layer is most of the hair, so the whole layer pointed
+out of the scalp: guides rose straight out and left it within three steps (the bun at
+``preview``: median guide 12 mm, input IoU 0.73). The constraint now leans toward the hair's
+flow (``scalp_tilt_degrees``), and a guide's first step may turn from the root's normal by
+more than a bend. Here: an 8 mm shell of hair over the reference scalp, flowing along it from
+the crown, on the ``preview`` grid, built and traced by the stages' own functions.
+"""
+
+import types
+
+import igl
+import numpy as np
+import pytest
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from hairstudio.core.pipeline import drain
+from hairstudio.core.volume import Volume
+from hairstudio.head import HeadModel
+from hairstudio.stages.orientation.orient import crown_of, growth_prior
+from hairstudio.stages.strands.field import (DirectionField, FieldParams, direction_constraints,
+                                             scalp_targets)
+from hairstudio.stages.strands.guides import GuidesParams, grow_guides
+from hairstudio.stages.strands.laplace import normalised, solve_smooth_field
+
+from test_field_grow import angle_degrees, head_normals, unit
+
+SPACING = 0.004
+THICKNESS = 0.008
+
+
+@pytest.fixture(scope="module")
+def head():
+    return HeadModel.reference()
+
+
+def make_thin_hair(head):
+    """(grid, hair, domain, surface, directions): an 8 mm shell over the scalp, its outer
+    surface's texels flowing away from the crown along the head."""
+    lower, upper = head.scalp.bounds()
+    grid = Volume.around(lower - 0.02, upper + 0.02, SPACING, margin=3)
+    points = grid.grid_points()
+    head_distance = head.signed_distance_volume().sample(points, fill=1.0)
+    scalp_distance = np.sqrt(igl.point_mesh_squared_distance(points, head.scalp.vertices,
+                                                             head.scalp.faces)[0])
+    hair = ((head_distance > 0) & (scalp_distance < THICKNESS)).reshape(grid.shape)
+    domain = (ndimage.binary_dilation(hair, iterations=2)
+              & (head_distance.reshape(grid.shape) > -SPACING))
+    base, faces = head.scalp.sample_surface(40_000, np.random.default_rng(3))
+    normals = head.scalp.face_normals()[faces]
+    texels = base + THICKNESS * normals
+    prior = growth_prior(texels, crown_of(head), 0.3)
+    flow = unit(prior - (prior * normals).sum(axis=1, keepdims=True) * normals)
+    surface = types.SimpleNamespace(positions=texels.astype(np.float32),
+                                    valid=np.ones(len(texels), bool))
+    directions = types.SimpleNamespace(direction=flow.astype(np.float32),
+                                       confidence=np.ones(len(texels), np.float32))
+    return grid, hair, domain, surface, directions
+
+
+@pytest.fixture(scope="module")
+def thin_hair(head):
+    return make_thin_hair(head)
+
+
+def thin_field(thin_hair, head, tilt: float) -> DirectionField:
+    grid, hair, domain, surface, directions = thin_hair
+    params = FieldParams(spacing=SPACING, scalp_weight=0.2, scalp_tilt_degrees=tilt)
+    targets, weights = direction_constraints(grid, domain, surface, directions, head, params)
+    field, _ = solve_smooth_field(domain, targets, weights, params.solver_iterations,
+                                  params.solver_levels, params.solver_tolerance)
+    return DirectionField(Volume(normalised(field).astype(np.float32), grid.origin, grid.spacing),
+                          Volume(hair.astype(np.float32), grid.origin, grid.spacing))
+
+
+GUIDES = GuidesParams(count=400, step=SPACING, coverage_fraction=0.0, seed=2)
+
+
+def guide_numbers(field, head):
+    """(median guide length in metres, share of the hair voxels within 6 mm of a guide)."""
+    guides = drain(grow_guides(field, head, GUIDES))
+    hair = np.argwhere(field.occupancy.values > 0.5)
+    centres = field.occupancy.origin + SPACING * hair
+    distance, _ = cKDTree(guides.strands.points.astype(np.float64)).query(centres)
+    return float(np.median(guides.strands.lengths())), float(np.mean(distance < 0.006))
+
+
+def test_scalp_targets_lean_from_the_normal_toward_the_flow():
+    grid = Volume(np.zeros((4, 4, 4), np.float32), np.zeros(3), 0.01)
+    texel_sum = np.zeros((4, 4, 4, 3))
+    texel_weight = np.zeros((4, 4, 4))
+    texel_sum[2, 2, 2] = [0.0, 2.0, 2.0]         # a flow along +z, half of it along the normal
+    texel_weight[2, 2, 2] = 2.0
+    texel_sum[0, 0, 0] = [0.0, 1.0, 0.0]         # a flow along the normal: no tangent to lean to
+    texel_weight[0, 0, 0] = 1.0
+    normals = np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
+    points = np.array([[0.02, 0.018, 0.02], [0.0, 0.002, 0.0]])
+    for tilt in (0.0, 30.0, 75.0, 90.0):
+        targets = scalp_targets(normals, points, grid, texel_sum, texel_weight, tilt)
+        np.testing.assert_allclose(np.linalg.norm(targets, axis=1), 1.0, atol=1e-12)
+        assert angle_degrees(targets[0], normals[0]) == pytest.approx(tilt, abs=1e-9)
+        assert targets[0, 0] == pytest.approx(0.0, abs=1e-12) and targets[0, 2] >= 0.0
+        np.testing.assert_allclose(targets[1], normals[1], atol=1e-12)
+
+
+def test_thin_hair_field_lies_along_the_head_with_a_leaning_scalp_constraint(thin_hair, head):
+    grid, hair, *_ = thin_hair
+    centres = grid.origin + SPACING * np.argwhere(hair)
+    normals = head_normals(head, centres)
+    off_head = {}
+    for tilt in (0.0, 75.0):
+        field = thin_field(thin_hair, head, tilt)
+        direction = field.direction.values[hair]
+        off_head[tilt] = np.median(90.0 - angle_degrees(direction, normals))
+    # Along the normal, the layer points out of the head (measured: 39 degrees off it); leaning
+    # 75 degrees, it lies along the head (measured: 13 degrees).
+    assert off_head[0.0] > 30.0
+    assert off_head[75.0] < 18.0
+
+
+def test_guides_cover_hair_that_lies_thin_on_the_head(thin_hair, head):
+    before = guide_numbers(thin_field(thin_hair, head, 0.0), head)
+    after = guide_numbers(thin_field(thin_hair, head, 75.0), head)
+    # Measured: median guide 12 mm -> 52 mm, hair within 6 mm of a guide 58 % -> 87 %.
+    assert before[0] < 0.02 and after[0] > 0.04
+    assert after[1] > 0.8 and after[1] > before[1] + 0.2
