@@ -6,7 +6,9 @@ out of the scalp: guides rose straight out and left it within three steps (the b
 ``preview``: median guide 12 mm, input IoU 0.73). The constraint now leans toward the hair's
 flow (``scalp_tilt_degrees``), and a guide's first step may turn from the root's normal by
 more than a bend. Here: an 8 mm shell of hair over the reference scalp, flowing along it from
-the crown, on the ``preview`` grid, built and traced by the stages' own functions.
+the crown, on the ``preview`` grid, built and traced by the stages' own functions. Its texels
+cover the whole shell with full confidence, so the normal constraint does less harm than on
+the bun (guides 30 mm long instead of 12), but the same way.
 """
 
 import types
@@ -25,6 +27,7 @@ from hairstudio.stages.strands.field import (DirectionField, FieldParams, direct
                                              scalp_targets)
 from hairstudio.stages.strands.guides import GuidesParams, grow_guides
 from hairstudio.stages.strands.laplace import normalised, solve_smooth_field
+from hairstudio.stages.strands.tracing import integrate_strands
 
 from test_field_grow import angle_degrees, head_normals, unit
 
@@ -115,15 +118,37 @@ def test_thin_hair_field_lies_along_the_head_with_a_leaning_scalp_constraint(thi
         field = thin_field(thin_hair, head, tilt)
         direction = field.direction.values[hair]
         off_head[tilt] = np.median(90.0 - angle_degrees(direction, normals))
-    # Along the normal, the layer points out of the head (measured: 39 degrees off it); leaning
-    # 75 degrees, it lies along the head (measured: 13 degrees).
-    assert off_head[0.0] > 30.0
-    assert off_head[75.0] < 18.0
+    # Along the normal the layer points out of the head (measured: 14.8 degrees off it, median);
+    # leaning 75 degrees, it lies along the head (measured: 2.9 degrees).
+    assert off_head[0.0] > 10.0
+    assert off_head[75.0] < 6.0
 
 
 def test_guides_cover_hair_that_lies_thin_on_the_head(thin_hair, head):
     before = guide_numbers(thin_field(thin_hair, head, 0.0), head)
     after = guide_numbers(thin_field(thin_hair, head, 75.0), head)
-    # Measured: median guide 12 mm -> 52 mm, hair within 6 mm of a guide 58 % -> 87 %.
-    assert before[0] < 0.02 and after[0] > 0.04
-    assert after[1] > 0.8 and after[1] > before[1] + 0.2
+    # Measured: median guide 30 mm -> 66 mm, hair within 6 mm of a guide 92.7 % -> 96.3 %.
+    assert before[0] < 0.04 and after[0] > 0.055
+    assert after[1] > 0.95 and after[1] > before[1] + 0.02
+
+
+def test_a_guides_first_step_may_turn_from_the_roots_heading_and_later_ones_may_not():
+    n, spacing, step = 24, 0.004, 0.004
+    direction = np.zeros((n, n, n, 3), np.float32)
+    direction[..., 0] = 1.0                      # along +x ...
+    direction[14:, ..., 0] = 0.0                 # ... then, from x = 56 mm on, along +y
+    direction[14:, ..., 1] = 1.0
+    out = np.zeros((1, 31, 3), np.float32)
+    counts = np.zeros(1, np.int64)
+    root = np.array([[0.02, 0.02, 0.048]])
+    heading = np.array([[0.0, 0.0, 1.0]])        # the root's normal, square to the field
+    integrate_strands(root, heading, direction, np.ones((n, n, n), np.float32), np.zeros(3),
+                      spacing, np.ones((4, 4, 4), np.float32), np.full(3, 10.0), 0.01, step, 30,
+                      4, np.cos(np.radians(37.0)), 0.0015, 0.5, 0, 1.0, 1.0, out, counts)
+    points = out[0, :counts[0]].astype(np.float64)
+    # The first step turns 90 degrees from the heading onto the field; the strand then runs
+    # along +x and ends where the field turns by 90 degrees under it (two voxels of blend).
+    assert counts[0] > 5
+    np.testing.assert_allclose(points[:, 1:], np.broadcast_to([0.02, 0.048], (len(points), 2)),
+                               atol=1e-3)
+    assert 0.04 < points[-1, 0] < 0.06
