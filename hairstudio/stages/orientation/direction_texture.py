@@ -157,6 +157,7 @@ def _tangent_gabor(rows, cols, faces, t, b, steps, positions, texel_chart, origi
     count = len(rows)
     n_orient, n_taps = weights.shape
     step = np.pi / n_orient
+    tap_weights = np.ascontiguousarray(weights.T).astype(np.float64)
     phi = np.zeros(count, np.float32)
     spread = np.zeros(count, np.float32)
     peak_out = np.zeros(count, np.float32)
@@ -183,12 +184,16 @@ def _tangent_gabor(rows, cols, faces, t, b, steps, positions, texel_chart, origi
                                          face, chart, texel_chart, origin, to_bary,
                                          texel_origin, to_texel, adjacency)
                 values[k] = value
+            # Tap-major with one accumulator per orientation: the inner loop over the
+            # orientations vectorises, and each sum still runs over the taps in order.
+            responses[:] = 0.0
+            for k in range(n_taps):
+                value = values[k]
+                for o in range(n_orient):
+                    responses[o] += tap_weights[k, o] * value
             best = 0
             for o in range(n_orient):
-                total = 0.0
-                for k in range(n_taps):
-                    total += weights[o, k] * values[k]
-                responses[o] = abs(total)
+                responses[o] = abs(responses[o])
                 if responses[o] > responses[best]:
                     best = o
             top = responses[best]
