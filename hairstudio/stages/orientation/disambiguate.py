@@ -74,7 +74,7 @@ def growth_prior_field(positions: np.ndarray, head, near_scalp: float = 0.04,
     positions = np.asarray(positions, dtype=np.float64)
     scalp = head.scalp.vertices.astype(np.float64)
     crown = scalp[np.argmax(scalp[:, 1])]
-    distance, _ = cKDTree(scalp).query(positions)
+    distance, _ = cKDTree(scalp).query(positions, workers=-1)
     away = positions - crown
     away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
     near = np.exp(-distance / max(near_scalp, 1e-6))[:, None]
@@ -144,7 +144,11 @@ def neighbour_pairs(cell: np.ndarray, centre: np.ndarray, normal: np.ndarray,
                 other = order[np.repeat(lo, many) + offset]
                 keep = source < other
                 pairs.append(np.stack([source[keep], other[keep]], axis=1))
-    pairs = np.unique(np.concatenate(pairs), axis=0)
+    pairs = np.concatenate(pairs)
+    # Unique rows through one int64 key per pair (same sorted order as unique(axis=0),
+    # several times faster).
+    unique_key = np.unique(pairs[:, 0] * len(key) + pairs[:, 1])
+    pairs = np.stack([unique_key // len(key), unique_key % len(key)], axis=1)
     close = np.linalg.norm(centre[pairs[:, 0]] - centre[pairs[:, 1]], axis=1) < 2.0 * cluster_size
     same_sheet = (normal[pairs[:, 0]] * normal[pairs[:, 1]]).sum(1) > 0.3
     return pairs[close & same_sheet]
