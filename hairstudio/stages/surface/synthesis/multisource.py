@@ -295,7 +295,8 @@ def synthesize_texture(surface, capture, masks: dict, cameras: dict, head,
     for name in names:
         yield Progress(0.0, f"seeing G from the {name} photo")
         with phases("sources"):
-            geometry[name] = view_geometry(fine_mesh, head, cameras[name])
+            geometry[name] = view_geometry(fine_mesh, head, cameras[name],
+                                           frames=not settings.flow_frames)
     tensors, flow_tree = None, None
     if settings.flow_frames:
         yield Progress(0.0, "the hair flow the photos show")

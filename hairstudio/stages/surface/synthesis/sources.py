@@ -81,7 +81,7 @@ def blurred_photo(image: np.ndarray, pixels_per_texel: float) -> np.ndarray:
 
 
 def frame_map(surface_mesh: TriangleMesh, camera, tensors: np.ndarray | None = None,
-              raster=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+              raster=None, frames: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """What the surface shows in each pixel of a camera.
 
     Parameters
@@ -93,12 +93,14 @@ def frame_map(surface_mesh: TriangleMesh, camera, tensors: np.ndarray | None = N
         paper's turned to follow it (:func:`~.flow.turned_frames`); None: the paper's.
     raster : MeshRaster, optional
         ``rasterize_mesh(surface_mesh, camera)``, when already made.
+    frames : bool, default: True
+        False: leave the frame map zero (when :func:`turn_frames` replaces it anyway).
 
     Returns
     -------
     frames : (H, W, 6) float32
         Image-space tangent, bitangent, normal of the front-most surface point, pixels per
-        metre; zero where the surface is absent.
+        metre; zero where the surface is absent (everywhere without ``frames``).
     facing : (H, W) float32
         ``normal . (-view direction)`` there (0 where absent).
     depth : (H, W) float64
@@ -111,14 +113,14 @@ def frame_map(surface_mesh: TriangleMesh, camera, tensors: np.ndarray | None = N
     bary = raster.bary[covered].astype(np.float64)
     normals = np.einsum("nk,nkc->nc", bary, surface_mesh.vertex_normals()[corners])
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-    if tensors is None:
-        frames = tangent_frames(normals)
-    else:
-        frames = turned_frames(normals, np.einsum("nk,nkc->nc", bary, tensors[corners]))
-    linear = camera.P[:, :3]
-    image_frames = np.einsum("pc,nkc->nkp", linear, frames).reshape(-1, 6)
     out = np.zeros(covered.shape + (6,), np.float32)
-    out[covered] = image_frames
+    if frames:
+        if tensors is None:
+            world_frames = tangent_frames(normals)
+        else:
+            world_frames = turned_frames(normals, np.einsum("nk,nkc->nc", bary, tensors[corners]))
+        linear = camera.P[:, :3]
+        out[covered] = np.einsum("pc,nkc->nkp", linear, world_frames).reshape(-1, 6)
     facing = np.zeros(covered.shape, np.float32)
     facing[covered] = -(normals @ camera.direction)
     return out, facing, raster.depth
@@ -147,10 +149,15 @@ class ViewGeometry:
     raster: object = None
 
 
-def view_geometry(surface_mesh: TriangleMesh, head, camera) -> ViewGeometry:
-    """:class:`ViewGeometry` of G (finely meshed, outward normals) and the head in a camera."""
+def view_geometry(surface_mesh: TriangleMesh, head, camera, frames: bool = True) -> ViewGeometry:
+    """:class:`ViewGeometry` of G (finely meshed, outward normals) and the head in a camera.
+
+    ``frames`` False leaves the frame map zero, for a caller that turns it to the hair flow
+    (:func:`turn_frames` rewrites every pixel G covers): the paper's frames of a
+    full-size photo cost about 0.15 s per view.
+    """
     raster = rasterize_mesh(surface_mesh, camera)
-    frames, facing, depth = frame_map(surface_mesh, camera, raster=raster)
+    frames, facing, depth = frame_map(surface_mesh, camera, raster=raster, frames=frames)
     return ViewGeometry(frames, facing, depth, render_mesh_depth(head.occluder, camera), raster)
 
 
