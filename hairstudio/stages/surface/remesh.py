@@ -19,11 +19,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pymeshlab
 import xatlas
+from numba import njit, prange
 from scipy import ndimage
 
 from hairstudio.core.mesh import TriangleMesh
 from hairstudio.core.stage import Progress, Stage
-from hairstudio.render import rasterize_uv, texel_normals, texel_positions
+from hairstudio.render import rasterize_uv
 
 
 @dataclass(frozen=True)
@@ -161,13 +162,20 @@ def gutter_indices(valid: np.ndarray, pixels: int) -> tuple[np.ndarray, np.ndarr
     return empty, nearest.astype(np.int64)
 
 
-def uniform_remesh(mesh: TriangleMesh, edge_length: float, iterations: int) -> TriangleMesh:
-    """Isotropic remeshing with pymeshlab to about ``edge_length`` (metres)."""
+def uniform_remesh(mesh: TriangleMesh, edge_length: float, iterations: int,
+                   check_distance: bool = True) -> TriangleMesh:
+    """Isotropic remeshing with pymeshlab to about ``edge_length`` (metres).
+
+    ``check_distance`` False skips pymeshlab's check that each edit stays near the input
+    surface (the vertices are still reprojected onto it): half the time, for meshes whose
+    vertices only need to be evenly spread over G (the coarse scales' patch centres).
+    """
     mesh_set = pymeshlab.MeshSet()
     mesh_set.add_mesh(pymeshlab.Mesh(mesh.vertices, mesh.faces))
     mesh_set.meshing_remove_duplicate_vertices()
     mesh_set.meshing_isotropic_explicit_remeshing(iterations=iterations,
-                                                  targetlen=pymeshlab.PureValue(edge_length))
+                                                  targetlen=pymeshlab.PureValue(edge_length),
+                                                  checksurfdist=bool(check_distance))
     # Remeshing can leave specks; a hair surface is a few large pieces.
     mesh_set.meshing_remove_connected_component_by_diameter(
         mincomponentdiag=pymeshlab.PureValue(6 * edge_length))
@@ -186,24 +194,77 @@ def midpoint_subdivision(mesh: TriangleMesh) -> TriangleMesh:
 
 
 def patch_centres(welded: TriangleMesh, edge_length: float, spacing: float,
-                  iterations: int) -> TriangleMesh:
+                  iterations: int, finer: TriangleMesh | None = None) -> TriangleMesh:
     """Evenly spaced vertices at ``spacing`` (metres) from the remeshed G (edge ``edge_length``).
 
     Reuses the mesh itself or its midpoint subdivision when the spacing matches, which is
-    much faster than remeshing finely.
+    much faster than remeshing finely. A coarser spacing is remeshed from ``finer`` (the
+    next finer scale's patch mesh, at least as fine as ``welded``; default ``welded``):
+    a mesh a quarter the size remeshes about four times faster.
     """
     if np.isclose(spacing, edge_length, rtol=0.05):
         return welded
     if np.isclose(spacing, edge_length / 2, rtol=0.05):
         return midpoint_subdivision(welded)
-    return uniform_remesh(welded, spacing, iterations)
+    source = welded if finer is None or spacing < edge_length else finer
+    return uniform_remesh(source, spacing, iterations, check_distance=False)
+
+
+@njit(cache=True, parallel=True)
+def _interpolate_texels(face_id, bary, faces, vertices, vertex_normals, positions, normals):
+    """Per texel, the barycentric mix of its face's corner positions and unit normals.
+
+    The same sums, in the same order and precision, as
+    :func:`~hairstudio.render.texel_positions` and :func:`~hairstudio.render.texel_normals`
+    (numpy's take 1.4 s over the 2048 texture's 4 M texels; this a few hundredths).
+    """
+    size = face_id.shape[0]
+    for r in prange(size):
+        for c in range(face_id.shape[1]):
+            f = face_id[r, c]
+            if f < 0:
+                continue
+            p0 = p1 = p2 = 0.0
+            n0 = n1 = n2 = 0.0
+            for k in range(3):
+                w = np.float64(bary[r, c, k])
+                v = faces[f, k]
+                p0 += w * vertices[v, 0]
+                p1 += w * vertices[v, 1]
+                p2 += w * vertices[v, 2]
+                n0 += w * vertex_normals[v, 0]
+                n1 += w * vertex_normals[v, 1]
+                n2 += w * vertex_normals[v, 2]
+            positions[r, c, 0] = p0
+            positions[r, c, 1] = p1
+            positions[r, c, 2] = p2
+            length = np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+            if length > 1e-12:
+                normals[r, c, 0] = n0 / length
+                normals[r, c, 1] = n1 / length
+                normals[r, c, 2] = n2 / length
 
 
 def texel_geometry(atlas_mesh: TriangleMesh, texture_size: int):
-    """Face ids, positions and normals of the atlas's texels at one resolution."""
+    """Face ids, positions and normals of the atlas's texels at one resolution.
+
+    Returns
+    -------
+    face_id : (S, S) int32
+        Face under each texel, -1 outside the charts.
+    positions : (S, S, 3) float32, metres
+        Texel centres on the surface (0 outside the charts).
+    normals : (S, S, 3) float32
+        Unit interpolated vertex normals (0 outside the charts).
+    """
     face_id, barycentric = rasterize_uv(atlas_mesh, texture_size)
-    return (face_id, texel_positions(atlas_mesh, face_id, barycentric),
-            texel_normals(atlas_mesh, face_id, barycentric))
+    positions = np.zeros(face_id.shape + (3,), np.float32)
+    normals = np.zeros(face_id.shape + (3,), np.float32)
+    _interpolate_texels(face_id, barycentric, np.ascontiguousarray(atlas_mesh.faces, np.int64),
+                        np.ascontiguousarray(atlas_mesh.vertices, np.float64),
+                        np.ascontiguousarray(atlas_mesh.vertex_normals(), np.float64),
+                        positions, normals)
+    return face_id, positions, normals
 
 
 def uv_atlas(mesh: TriangleMesh, texture_size: int, max_chart_area: float = 0.004) -> TriangleMesh:
@@ -235,7 +296,7 @@ def uv_atlas(mesh: TriangleMesh, texture_size: int, max_chart_area: float = 0.00
 class Remesh(Stage):
     """Uniform remeshing and UV atlas of G."""
 
-    name, version = "remesh", 3
+    name, version = "remesh", 4
     inputs = ("clipped",)
     Params = RemeshParams
 
@@ -246,11 +307,21 @@ class Remesh(Stage):
         welded = uniform_remesh(inputs["clipped"], params.edge_length, params.iterations)
         yield Progress(0.3, f"UV atlas of {welded.n_faces} faces")
         atlas_mesh = uv_atlas(welded, params.texture_size)
+        # Finest to coarsest: each coarser scale is remeshed from the one before it.
+        patch_meshes, finer = {}, None
+        for k in reversed(range(params.scales)):
+            spacing = params.finest_spacing * 2.0 ** (params.scales - 1 - k)
+            yield Progress(0.5 + 0.25 * (params.scales - 1 - k) / params.scales,
+                           f"patch centres of scale {k + 1}: {1000 * spacing:.1f} mm")
+            patch_meshes[k] = patch_centres(welded, params.edge_length, spacing,
+                                            params.iterations, finer)
+            if spacing >= 0.95 * params.edge_length:
+                finer = patch_meshes[k]
         levels = []
         for k in range(params.scales):
             spacing = params.finest_spacing * 2.0 ** (params.scales - 1 - k)
-            yield Progress(0.5 + 0.5 * k / params.scales, f"scale {k + 1}: {1000 * spacing:.1f} mm")
-            patch_mesh = patch_centres(welded, params.edge_length, spacing, params.iterations)
+            yield Progress(0.75 + 0.25 * k / params.scales, f"scale {k + 1}: {1000 * spacing:.1f} mm")
+            patch_mesh = patch_meshes[k]
             size = max(8, params.texture_size >> (params.scales - 1 - k))
             levels.append(SurfaceLevel(patch_mesh.vertices, patch_mesh.vertex_normals(),
                                        patch_mesh.faces, spacing,
