@@ -51,8 +51,10 @@ def vote(texel_start, entry_vertex, entry_ab, entry_gamma, axes, nnf, images, si
     """
     if last < 0:
         last = current.shape[0]
-    for t in numba.prange(first, last):
-        for i in range(images.shape[0]):
+    # One photo at a time: consecutive texels read nearby pixels of the same photo, which
+    # stay in cache (interleaving the photos per texel thrashes it).
+    for i in range(images.shape[0]):
+        for t in numba.prange(first, last):
             if in_source[i, t]:
                 out[i, t, 0] = photo[i, t, 0]
                 out[i, t, 1] = photo[i, t, 1]
