@@ -118,16 +118,22 @@ def _bucket_points(points, origin, cell, dims):
 
 @numba.njit(cache=True, parallel=True)
 def _texel_entries(texel_xyz, texel_normal, vertices, frames, cell_start, members, origin, cell,
-                   dims, pixel_size, half_extent, max_offset, counts, start, out_vertex, out_ab,
-                   out_gamma, fill, first, last):
-    """Pass 1 (``fill`` False): count the patches of texels ``first:last``; pass 2: write
-    them at ``start``."""
+                   dims, pixel_size, half_extent, max_offset, counts, out_vertex, out_ab,
+                   out_gamma, first, last):
+    """The patches of texels ``first:last`` in one pass: texel ``t``'s first ``cap`` go to
+    row ``t - first`` of the (n, cap) outputs, and ``counts[t]`` is how many there are
+    (more than ``cap``: the caller runs the chunk again with room for them)."""
+    cap = out_vertex.shape[1]
+    # A patch's texels lie within sqrt(3) half-extents of its centre (the frames are
+    # orthonormal): farther vertices are passed over without reading their frames.
+    reach_squared = 3.0 * 1.0001 * (half_extent * pixel_size) ** 2
     for t in numba.prange(first, last):
         x, y, z = texel_xyz[t, 0], texel_xyz[t, 1], texel_xyz[t, 2]
         cx = int((x - origin[0]) / cell)
         cy = int((y - origin[1]) / cell)
         cz = int((z - origin[2]) / cell)
-        k = start[t] if fill else 0
+        row = t - first
+        k = 0
         for ix in range(max(cx - 1, 0), min(cx + 2, dims[0])):
             for iy in range(max(cy - 1, 0), min(cy + 2, dims[1])):
                 for iz in range(max(cz - 1, 0), min(cz + 2, dims[2])):
@@ -137,6 +143,8 @@ def _texel_entries(texel_xyz, texel_normal, vertices, frames, cell_start, member
                         dx = x - vertices[j, 0]
                         dy = y - vertices[j, 1]
                         dz = z - vertices[j, 2]
+                        if dx * dx + dy * dy + dz * dz > reach_squared:
+                            continue
                         normal_offset = dx * frames[j, 2, 0] + dy * frames[j, 2, 1] + dz * frames[j, 2, 2]
                         if abs(normal_offset) > max_offset:
                             continue
@@ -148,14 +156,33 @@ def _texel_entries(texel_xyz, texel_normal, vertices, frames, cell_start, member
                                  + texel_normal[t, 2] * frames[j, 2, 2])
                         if gamma < MIN_GAMMA:
                             continue
-                        if fill:
-                            out_vertex[k] = j
-                            out_ab[k, 0] = a
-                            out_ab[k, 1] = b
-                            out_gamma[k] = gamma
+                        if k < cap:
+                            out_vertex[row, k] = j
+                            out_ab[row, k, 0] = a
+                            out_ab[row, k, 1] = b
+                            out_gamma[row, k] = gamma
                         k += 1
-        if not fill:
-            counts[t] = k
+        counts[t] = k
+
+
+@numba.njit(cache=True, parallel=True)
+def _compact_rows(counts, vertex_rows, ab_rows, gamma_rows):
+    """The first ``counts[r]`` entries of each row, row after row (texel by texel, each
+    texel's patches in the order they were found)."""
+    start = np.zeros(counts.shape[0] + 1, np.int64)
+    for r in range(counts.shape[0]):
+        start[r + 1] = start[r] + counts[r]
+    vertex = np.empty(start[-1], np.int32)
+    ab = np.empty((start[-1], 2), np.float32)
+    gamma = np.empty(start[-1], np.float32)
+    for r in numba.prange(counts.shape[0]):
+        for k in range(counts[r]):
+            e = start[r] + k
+            vertex[e] = vertex_rows[r, k]
+            ab[e, 0] = ab_rows[r, k, 0]
+            ab[e, 1] = ab_rows[r, k, 1]
+            gamma[e] = gamma_rows[r, k]
+    return vertex, ab, gamma
 
 
 @numba.njit(cache=True)
@@ -175,7 +202,7 @@ def _group_by_vertex(entry_vertex, n_vertices):
 
 
 def texel_patch_entries(texel_xyz, texel_normal, vertices, frames, pixel_size: float,
-                        patch_size: int, chunk: int = 50_000):
+                        patch_size: int, chunk: int = 50_000, capacity: int = 32):
     """The (texel, vertex) pairs of texels inside vertex patches.
 
     A generator: yields between chunks of ``chunk`` texels, returns the arrays.
@@ -190,6 +217,9 @@ def texel_patch_entries(texel_xyz, texel_normal, vertices, frames, pixel_size: f
     patch_size : int
     chunk : int
         Texels per step.
+    capacity : int
+        Patches per texel the first try at a chunk has room for (a chunk with more is
+        run again with room for its most).
 
     Returns
     -------
@@ -211,20 +241,26 @@ def texel_patch_entries(texel_xyz, texel_normal, vertices, frames, pixel_size: f
     max_offset = half_extent * pixel_size
     grid = (vertices, frames, cell_start, members, low, reach, dims, pixel_size, half_extent,
             max_offset)
-    empty = (np.zeros(0, np.int32), np.zeros((0, 2), np.float32), np.zeros(0, np.float32))
+    pieces = []
     for first in range(0, len(texel_xyz), chunk):
-        _texel_entries(texel_xyz, texel_normal, *grid, count, count, *empty, False, first,
-                       min(first + chunk, len(texel_xyz)))
+        last = min(first + chunk, len(texel_xyz))
+        cap = capacity
+        while True:
+            rows = (np.empty((last - first, cap), np.int32),
+                    np.empty((last - first, cap, 2), np.float32),
+                    np.empty((last - first, cap), np.float32))
+            _texel_entries(texel_xyz, texel_normal, *grid, count, *rows, first, last)
+            most = int(count[first:last].max(initial=0))
+            if most <= cap:
+                break
+            cap = most
+        pieces.append(_compact_rows(count[first:last], *rows))
         yield
     texel_start = np.zeros(len(texel_xyz) + 1, np.int64)
     np.cumsum(count, out=texel_start[1:])
-    total = int(texel_start[-1])
-    entries = (np.empty(total, np.int32), np.empty((total, 2), np.float32),
-               np.empty(total, np.float32))
-    for first in range(0, len(texel_xyz), chunk):
-        _texel_entries(texel_xyz, texel_normal, *grid, count, texel_start, *entries, True, first,
-                       min(first + chunk, len(texel_xyz)))
-        yield
+    entries = tuple(np.concatenate([piece[k] for piece in pieces]) if pieces else empty
+                    for k, empty in enumerate((np.zeros(0, np.int32), np.zeros((0, 2), np.float32),
+                                               np.zeros(0, np.float32))))
     return (texel_start, *entries)
 
 
