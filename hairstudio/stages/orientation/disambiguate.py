@@ -146,7 +146,7 @@ def neighbour_pairs(cell: np.ndarray, centre: np.ndarray, normal: np.ndarray,
                 pairs.append(np.stack([source[keep], other[keep]], axis=1))
     pairs = np.concatenate(pairs)
     # Unique rows through one int64 key per pair (same sorted order as unique(axis=0),
-    # several times faster).
+    # about a third faster).
     unique_key = np.unique(pairs[:, 0] * len(key) + pairs[:, 1])
     pairs = np.stack([unique_key // len(key), unique_key % len(key)], axis=1)
     close = np.linalg.norm(centre[pairs[:, 0]] - centre[pairs[:, 1]], axis=1) < 2.0 * cluster_size
