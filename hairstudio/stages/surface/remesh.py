@@ -173,12 +173,16 @@ def uniform_remesh(mesh: TriangleMesh, edge_length: float, iterations: int,
     mesh_set = pymeshlab.MeshSet()
     mesh_set.add_mesh(pymeshlab.Mesh(mesh.vertices, mesh.faces))
     mesh_set.meshing_remove_duplicate_vertices()
-    mesh_set.meshing_isotropic_explicit_remeshing(iterations=iterations,
-                                                  targetlen=pymeshlab.PureValue(edge_length),
-                                                  checksurfdist=bool(check_distance))
+    # Every parameter is given: pymeshlab keeps a filter's last values for the next call in
+    # the process, so a left-out one would depend on what ran before (pymeshlab's defaults).
+    mesh_set.meshing_isotropic_explicit_remeshing(
+        iterations=iterations, adaptive=False, selectedonly=False,
+        targetlen=pymeshlab.PureValue(edge_length), featuredeg=30.0,
+        checksurfdist=bool(check_distance), maxsurfdist=pymeshlab.PercentageValue(1.0),
+        splitflag=True, collapseflag=True, swapflag=True, smoothflag=True, reprojectflag=True)
     # Remeshing can leave specks; a hair surface is a few large pieces.
     mesh_set.meshing_remove_connected_component_by_diameter(
-        mincomponentdiag=pymeshlab.PureValue(6 * edge_length))
+        mincomponentdiag=pymeshlab.PureValue(6 * edge_length), removeunref=True)
     result = mesh_set.current_mesh()
     return TriangleMesh(result.vertex_matrix(), result.face_matrix())
 
@@ -188,7 +192,8 @@ def midpoint_subdivision(mesh: TriangleMesh) -> TriangleMesh:
     mesh_set = pymeshlab.MeshSet()
     mesh_set.add_mesh(pymeshlab.Mesh(mesh.vertices, mesh.faces))
     mesh_set.meshing_surface_subdivision_midpoint(iterations=1,
-                                                  threshold=pymeshlab.PercentageValue(0))
+                                                  threshold=pymeshlab.PercentageValue(0),
+                                                  selected=False)
     result = mesh_set.current_mesh()
     return TriangleMesh(result.vertex_matrix(), result.face_matrix())
 
