@@ -27,7 +27,9 @@ def test_every_strand_stays_inside_every_input_mask(preview_run):
     assert counts["points_outside_after"] == 0
     assert counts["points_bent"] + counts["points_cut"] >= counts["points_outside"] > 0
     assert report["options"]["strands_method"] == "paper"
-    assert report["guides"] == 1000 and report["refine_detail"]["segments"] > 0
+    # preview's 1,000 guides: 60 % from the scalp, the rest coverage guides where hair is
+    # left empty (the budget is seldom all used)
+    assert 600 < report["guides"] <= 1000 and report["refine_detail"]["segments"] > 0
     assert {"guides", "constrain"} <= set(report["stages"])
 
     capture = read_cameras(sample_dir() / "cameras.json")
