@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hairstudio.core.camera import Camera
 from hairstudio.core.stage import Progress, Stage
+from hairstudio.stages.inputs.camera_fit import turned_camera
 
 
 @dataclass(frozen=True)
@@ -76,12 +76,8 @@ class CamerasParams:
 def adjusted_camera(camera, adjustment: CameraAdjustment):
     """The camera whose image is ``camera``'s moved by ``adjustment``."""
     if adjustment.yaw_degrees:
-        # The camera turned about +y: it sees the world turned the other way.
-        yaw = math.radians(adjustment.yaw_degrees)
-        turn = np.array([[math.cos(yaw), 0.0, math.sin(yaw)], [0.0, 1.0, 0.0],
-                         [-math.sin(yaw), 0.0, math.cos(yaw)]])
-        P = np.concatenate([camera.P[:, :3] @ turn.T, camera.P[:, 3:]], axis=1)
-        camera = Camera(camera.name, P, turn @ camera.direction, camera.width, camera.height)
+        # The camera turned about the vertical axis through the world origin.
+        camera = turned_camera(camera, math.radians(adjustment.yaw_degrees), 0.0, np.zeros(3))
     centre = np.array([(camera.width - 1) / 2.0, (camera.height - 1) / 2.0])
     angle = math.radians(adjustment.rotation_degrees)
     # Screen counter-clockwise with v pointing down is a clockwise matrix in (u, v).
@@ -119,8 +115,7 @@ def refine_cameras(capture, masks: dict, head, cameras: dict, params: CamerasPar
 
     Returns the cameras by view name; a view without a plain background keeps its camera.
     """
-    from hairstudio.stages.inputs.camera_fit import (fit_view_direction, person_silhouette,
-                                                     turned_camera)
+    from hairstudio.stages.inputs.camera_fit import fit_view_direction, person_silhouette
 
     result = dict(cameras)
     views = [view for view in capture.views if view.name in masks]
