@@ -2,10 +2,12 @@
 """Where the strands lose coverage: per case and input view, the mask IoU after each stage.
 
 Usage: .venv/bin/python tools/strands-coverage.py CASE [CASE ...] [--out DIR] [--simple]
-       [--measure] [--set NODE.FIELD=VALUE ...] [--pictures]
+       [--measure] [--set NODE.FIELD=VALUE ...] [--pictures] [--preset full]
 
 For each case (``hairstudio/experiments/cases.py``, built under ``DIR/cases`` on first use,
-or reused from there) it runs the paper's strands at ``preview`` and prints, per input view:
+or reused from there) it runs the paper's strands at ``preview`` (or ``--preset``) and prints,
+per input view (a case's cameras are the ones it gives the reconstruction, e.g.
+``straight-2deg``'s wrong ones; the truth is drawn with the true ones):
 
 - ``deform``, ``clip``, ``volume``: G_DEF's, G's and the field's hair volume's silhouettes
   with the head's against the mask with the head's (``deform`` is the report's
@@ -56,8 +58,8 @@ def final_strands(result):
     return getattr(result, "strands", result)
 
 
-def overrides_from(settings: list) -> dict:
-    presets = preset_params("preview")
+def overrides_from(settings: list, preset: str) -> dict:
+    presets = preset_params(preset)
     overrides = strands_method_overrides("paper")
     for item in settings:
         name, value = item.split("=", 1)
@@ -68,13 +70,13 @@ def overrides_from(settings: list) -> dict:
     return overrides
 
 
-def cached_pipeline(case, out: Path, overrides: dict, database):
+def cached_pipeline(case, out: Path, overrides: dict, database, preset: str):
     cache = ResultCache(capacity=256)
-    path = out / "cache" / f"{case.name}.pkl"
+    path = out / "cache" / f"{case.name}-{preset}.pkl"
     if path.is_file():
         for key, value in pickle.loads(path.read_bytes()).items():
             cache.put(key, value)
-    pipeline = build_pipeline(case.capture, case.head, "preview", overrides,
+    pipeline = build_pipeline(case.input_capture, case.head, preset, overrides,
                               pipeline=Pipeline(cache), database=database)
     return pipeline, path
 
@@ -137,13 +139,14 @@ def main():
     parser.add_argument("--measure", action="store_true")
     parser.add_argument("--pictures", action="store_true")
     parser.add_argument("--set", nargs="*", default=[])
+    parser.add_argument("--preset", default="preview", choices=("preview", "full"))
     args = parser.parse_args()
     out = Path(args.out)
     database = load_database("database")
-    overrides = overrides_from(args.set)
+    overrides = overrides_from(args.set, args.preset)
     for name in args.cases:
         case = load_case(name, out)
-        pipeline, cache_path = cached_pipeline(case, out, overrides, database)
+        pipeline, cache_path = cached_pipeline(case, out, overrides, database, args.preset)
         started = time.perf_counter()
         reconstruction = run_pipeline(pipeline)
         seconds = time.perf_counter() - started
@@ -157,7 +160,7 @@ def main():
                   "grow": final_strands(results["grow"]),
                   "final": final_strands(results["constrain"])}
         if args.simple:
-            simple = build_pipeline(case.capture, case.head, "preview",
+            simple = build_pipeline(case.input_capture, case.head, args.preset,
                                     strands_method_overrides("simple"), pipeline=pipeline,
                                     database=database)
             stages["simple"] = final_strands(run_pipeline(simple).results["constrain"])

@@ -32,7 +32,8 @@ EXPERIMENTS = {"camera-noise": camera_noise, "views": views, "meld": meld, "text
 #: Cases each experiment runs on when none are named.
 DEFAULT_CASES = {"camera-noise": ("sample",), "views": ("sample",), "meld": (),
                  "texture": ("sample",),
-                 "strands": ("shoulders", "ponytail", "bun", "curly", "wavy", "short", "bob", "long")}
+                 "strands": ("shoulders", "ponytail", "bun", "curly", "wavy", "short", "bob", "long",
+                             "straight-2deg")}
 
 
 def run_experiment(name: str, out, preset: str = "full", case_names=None, seeds: int = 3,

@@ -77,7 +77,7 @@ def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print
     """One noise draw on its case: its row and, for seed 0, the strands the figure draws."""
     case = cases[task["cases"][0]]
     kind, sigma, seed = task["kind"], task["sigma"], task["seed"]
-    capture = noisy_capture(case.capture, case.head, kind, sigma, seed)
+    capture = noisy_capture(case.input_capture, case.head, kind, sigma, seed)
     overrides = {"cameras": {"refine": True}} if kind in REFINED else None
     pipeline = build_pipeline(capture, case.head, preset, overrides, pipeline=pipeline,
                               database=database)

@@ -4,6 +4,8 @@ A case is a four-view capture with its truth strands: the bundled sample, or a p
 hairstyle outside the database (its own knobs, seed 202; the database's seeds are 1000 + i)
 rendered like the sample and built on first use under ``OUT/cases/``; ``shoulders`` is
 grown against the reference bust and photographed with it (long hair over the shoulders).
+A case of :data:`NOISY_CASES` is another case whose cameras the user got slightly wrong: the
+reconstruction is given the turned cameras, and is measured with the true ones.
 """
 
 from __future__ import annotations
@@ -51,7 +53,10 @@ STYLES = {
 #: ``make_sample``'s ``span`` (metres the image's height covers) and ``centre``.
 BODY_CASES = {"shoulders": dict(span=0.7, centre=(0.0, -0.15, 0.0)),
               "ponytail": dict(span=0.55, centre=(0.0, -0.08, 0.0))}
-CASE_NAMES = ("sample", *STYLES)
+#: Case -> (the case it photographs, degrees each view's yaw and pitch are off by (normal
+#: sigma), seed of the draw): issue 13's "one with 2-degree camera noise".
+NOISY_CASES = {"straight-2deg": ("straight", 2.0, 0)}
+CASE_NAMES = ("sample", *STYLES, *NOISY_CASES)
 CASE_SEED = 202
 
 
@@ -66,12 +71,21 @@ class Case:
     head : HeadModel
     truth : Strands
         The strands the photos were rendered from.
+    given : Capture or None
+        The capture the reconstruction is given when it is not ``capture`` (the same photos
+        with wrong cameras, :data:`NOISY_CASES`); ``capture`` holds the true cameras.
     """
 
     name: str
     capture: object
     head: object
     truth: object
+    given: object = None
+
+    @property
+    def input_capture(self):
+        """The capture a reconstruction of this case starts from."""
+        return self.capture if self.given is None else self.given
 
 
 def case_folder(name: str, out, size: int = 800, strand_count: int = 6000) -> Path:
@@ -80,6 +94,8 @@ def case_folder(name: str, out, size: int = 800, strand_count: int = 6000) -> Pa
         return sample_dir()
     if name not in CASE_NAMES:
         raise InputError(None, f"unknown case {name!r} (expected one of {', '.join(CASE_NAMES)})")
+    if name in NOISY_CASES:
+        return case_folder(NOISY_CASES[name][0], out, size, strand_count)
     from hairstudio.database.procedural import HairStyle
 
     # "-bust": made with the reference bust (cases made before it, on the head alone, are not reused).
@@ -97,7 +113,13 @@ def load_case(name: str, out, size: int = 800, strand_count: int = 6000) -> Case
     ones for quick runs."""
     folder = case_folder(name, out, size, strand_count)
     capture, head = load_inputs(folder / "cameras.json")
-    return Case(name, capture, head, read_data(folder / "truth.data"))
+    given = None
+    if name in NOISY_CASES:
+        from hairstudio.experiments.camera_noise import noisy_capture
+
+        _, sigma, seed = NOISY_CASES[name]
+        given = noisy_capture(capture, head, "direction", sigma, seed)
+    return Case(name, capture, head, read_data(folder / "truth.data"), given)
 
 
 def measure(strands, truth, capture, head, input_views=None) -> dict:

@@ -41,7 +41,7 @@ def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print
     the front photo of ``cases[0]`` with the other photos of ``cases[1]``."""
     if task["meld"] is None:
         case = cases[task["cases"][0]]
-        pipeline = build_pipeline(case.capture, case.head, preset, pipeline=pipeline,
+        pipeline = build_pipeline(case.input_capture, case.head, preset, pipeline=pipeline,
                                   database=database)
         reconstruction, seconds = reconstruct(pipeline)
         views = per_view(reconstruction.strands, {v: case for v in case.capture.names}, case.head)

@@ -29,7 +29,7 @@ def naive_run(case, reconstruction, preset: str):
     """The naive baseline on the photos, masks and cameras ``reconstruction`` used."""
     voxel, count = NAIVE_SIZES.get(preset, NAIVE_SIZES["preview"])
     masks, cameras = reconstruction.results["segment"], reconstruction.results["cameras"]
-    images = {name: case.capture.view(name).image for name in masks}
+    images = {name: case.input_capture.view(name).image for name in masks}
     return naive_strands(images, masks, cameras, case.head,
                          NaiveParams(voxel=voxel, strand_count=count))
 
@@ -47,7 +47,7 @@ def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print
         overrides = strands_method_overrides(method)
         for node, values in changes.items():
             overrides[node].update(values)
-        pipeline = build_pipeline(case.capture, case.head, preset, overrides,
+        pipeline = build_pipeline(case.input_capture, case.head, preset, overrides,
                                   pipeline=pipeline, database=database)
         reconstruction, seconds = reconstruct(pipeline)
         numbers = measure(reconstruction.strands, case.truth, case.capture, case.head)

@@ -31,7 +31,7 @@ def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print
     case = cases[task["cases"][0]]
     rows, pictures, textures = [], {}, {}
     for label in task["variants"]:
-        pipeline = build_pipeline(case.capture, case.head, preset, {"synthesize": VARIANTS[label]},
+        pipeline = build_pipeline(case.input_capture, case.head, preset, {"synthesize": VARIANTS[label]},
                                   pipeline=pipeline, database=database)
         reconstruction, seconds = reconstruct(pipeline)
         results = reconstruction.results

@@ -24,7 +24,8 @@ def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print
     """The case from its first ``count`` views, measured at all of them."""
     case, count = cases[task["cases"][0]], task["count"]
     names = [name for name in VIEW_SETS[count] if name in case.capture.names]
-    capture = Capture(tuple(case.capture.view(name) for name in names), case.capture.path)
+    capture = Capture(tuple(case.input_capture.view(name) for name in names),
+                      case.capture.path)
     pipeline = build_pipeline(capture, case.head, preset, pipeline=pipeline, database=database)
     reconstruction, seconds = reconstruct(pipeline)
     numbers = measure(reconstruction.strands, case.truth, case.capture, case.head, names)

@@ -148,3 +148,21 @@ def test_a_refined_kind_has_its_own_clean_run():
     clean = [t for t in tasks if t["sigma"] == 0]
     assert [t["kinds"] for t in clean] == [("direction", "in-plane"), ("direction, refined",)]
     assert sum(t["kind"] == "direction, refined" for t in tasks) == 3
+
+
+def test_a_noisy_case_gives_wrong_cameras_and_is_measured_with_the_true_ones(out):
+    from hairstudio.experiments.cases import load_case
+
+    case = load_case("straight-2deg", out / "cases-noisy", **{"size": 240, "strand_count": 800})
+    plain = load_case("straight", out / "cases-noisy", size=240, strand_count=800)
+    assert np.array_equal(case.truth.points, plain.truth.points)
+    turns = []
+    for name in case.capture.names:
+        true, given = case.capture.view(name), case.input_capture.view(name)
+        assert np.array_equal(true.image, given.image)
+        assert np.array_equal(true.camera.P, plain.capture.view(name).camera.P)
+        cosine = np.dot(true.camera.direction, given.camera.direction) / (
+            np.linalg.norm(true.camera.direction) * np.linalg.norm(given.camera.direction))
+        turns.append(np.degrees(np.arccos(np.clip(cosine, -1, 1))))
+    # Yaw and pitch each normal with sigma 2 degrees: every view is off, none by much.
+    assert all(0.05 < turn < 8 for turn in turns), turns
