@@ -389,7 +389,8 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_argument("--preset", choices=("preview", "full"), default="full")
     experiment.add_argument("--cases", nargs="+", choices=CASE_NAMES, default=None,
                             help="cases to run on (default: the sample; strands: shoulders, ponytail, "
-                                 "bun, curly, wavy, short, bob, long; meld: its pairs)")
+                                 "bun, curly, wavy, short, bob, long, and straight-2deg (cameras 2 degrees "
+                                 "off); meld: its pairs)")
     experiment.add_argument("--seeds", type=int, default=3, help="camera-noise: draws per level")
     experiment.add_argument("--case-size", type=int, default=800, help=argparse.SUPPRESS)
     experiment.add_argument("--case-strands", type=int, default=6000, help=argparse.SUPPRESS)
