@@ -19,6 +19,7 @@ The ``simple`` method has no guides (its ``grow`` traces every strand).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -74,9 +75,17 @@ class GuidesParams:
         -> 0.713); the budget is seldom all used.
     coverage_radius : float, default: 0.006
         Hair farther than this from every guide is uncovered, metres.
-    coverage_slide_degrees : float, default: 45
+    coverage_turn_degrees : float, default: 89
+        ``max_turn_degrees`` of the coverage guides' trace back to the scalp. Hair that
+        drapes over the shoulders turns at their top, where the field bends sharply: on
+        issue 13's ``shoulders`` case at ``preview`` only 8 of 300 traces from the chest
+        reached the scalp with 37 degrees, 49 with 89 (and ``coverage_slide_degrees`` 80);
+        its input IoU went 0.841 -> 0.873 (front view 0.745 -> 0.812), held-out 0.806 ->
+        0.844, F1 at 4 mm 0.845 -> 0.850. The sample, bun, curly and short moved by at most
+        0.005 input IoU (three up, one down) and 0.005 held out. The guides are smoothed after.
+    coverage_slide_degrees : float, default: 80
         ``max_slide_degrees`` of the coverage guides, which go where the others did not
-        (along the hair volume's walls, e.g. its front edge by the face).
+        (along the hair volume's walls, e.g. its front edge by the face, the shoulders).
     smoothing_passes : int, default: 30
         Passes of (1/4, 1/2, 1/4) smoothing of each guide's interior vertices after tracing
         (the field's voxel-scale jitter; roots and tips stay, nothing moves toward the head).
@@ -114,7 +123,8 @@ class GuidesParams:
     root_steps: int = 2
     coverage_fraction: float = 0.4
     coverage_radius: float = 0.006
-    coverage_slide_degrees: float = 45.0
+    coverage_turn_degrees: float = 89.0
+    coverage_slide_degrees: float = 80.0
     max_slide_degrees: float = 15.0
     max_floor_slide_degrees: float = 15.0
     smoothing_passes: int = 30
@@ -336,6 +346,7 @@ def coverage_guides(field, head, points: np.ndarray, budget: int, params: Guides
     the next round.
     """
     polylines, normals = [], []
+    backward_params = dataclasses.replace(params, max_turn_degrees=params.coverage_turn_degrees)
     occupancy = field.occupancy
     block = max(1, int(round(2 * params.coverage_radius / occupancy.spacing)))
     scalp_normals = head.scalp.face_normals()
@@ -358,7 +369,7 @@ def coverage_guides(field, head, points: np.ndarray, budget: int, params: Guides
         seeds, headings = seeds[ok], headings[ok] / length[ok, None]
         if not len(seeds):
             break
-        back, back_counts = trace_guides(field, head, seeds, -headings, params, backward=True,
+        back, back_counts = trace_guides(field, head, seeds, -headings, backward_params, backward=True,
                                          root_steps=0, max_slide_degrees=params.coverage_slide_degrees)
         ends = back[np.arange(len(seeds)), back_counts - 1].astype(np.float64)
         squared, faces, closest = igl.point_mesh_squared_distance(ends, head.scalp.vertices,
@@ -409,7 +420,7 @@ def grow_guides(field, head, params: GuidesParams):
 class Guides(Stage):
     """Guide strands from blue-noise roots, integrated through the field."""
 
-    name, version = "guides", 5
+    name, version = "guides", 6
     inputs = ("field", "head")
     Params = GuidesParams
 
