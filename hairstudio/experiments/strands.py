@@ -52,6 +52,8 @@ def run_task(task: dict, cases: dict, preset: str, database, pipeline, log=print
         reconstruction, seconds = reconstruct(pipeline)
         numbers = measure(reconstruction.strands, case.truth, case.capture, case.head)
         rows.append({"case": case.name, "method": label, "seconds": round(seconds, 1),
+                     "refine_detail": getattr(reconstruction.results.get("refine"), "detail", None),
+                     "refine_seconds": round(reconstruction.seconds.get("refine", 0.0), 2),
                      **numbers})
         pictures[f"{case.name}: {label}"] = (reconstruction.strands, reconstruction.colors)
         log(f"strands {case.name} {label}: held-out error {numbers['error_held_out']:.2f} "

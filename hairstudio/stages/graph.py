@@ -50,7 +50,7 @@ GRAPH = {
                         "masks": "segment"}),
     "guides": (Guides(), {}),
     "grow": (Grow(), {}),
-    "refine": (Refine(), {"strands": "grow"}),
+    "refine": (Refine(), {"strands": "grow", "masks": "segment"}),
     "constrain": (Constrain(), {"strands": "refine", "masks": "segment"}),
     "color": (Color(), {"strands": "constrain", "surface": "remesh", "texture": "synthesize",
                         "masks": "segment"}),

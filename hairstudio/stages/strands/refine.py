@@ -11,6 +11,14 @@ skinning weights they were grown with: they are skinned again to the refined gui
 vertices (the root stays on the scalp), which removes the voxel-scale jitter of tracing;
 vertices that smoothing would pull toward the head keep their place.
 
+``photo_curls`` (``paper``): the field cannot hold curls of a few millimetres, so the
+refined strands are curled from the photos (:mod:`hairstudio.stages.strands.photo_curls`):
+one helix radius, pitch and handedness for the hair and each strand's phase along it, fitted
+to the input views' Gabor orientation where a view sees the strand, the nearest seen
+strand's elsewhere; nothing when a helix explains the photos no better than straight
+strands. The curl fades out toward the hair's front, where a curl a few millimetres off the
+photo's costs more orientation error than it gains in strand accuracy.
+
 ``enabled=False`` (``--no-refine``) passes the strands through unchanged.
 """
 
@@ -25,6 +33,13 @@ from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.strands import Strands
 from hairstudio.stages.strands.field import FIELD_METHODS
 from hairstudio.stages.strands.helix import helix_detail_kernel, pitch_grid
+from hairstudio.stages.strands.photo_curls import (apply_curls, depth_below_front, fit_curls,
+                                                    front_depths, orientation_coherence,
+                                                    shell_cameras, view_orientations)
+
+#: Resolution of the views all round the hair that tell how deep a vertex lies, pixels per
+#: metre (1 mm, below the curl's few millimetres).
+SHELL_PIXELS_PER_METRE = 1000.0
 from hairstudio.stages.strands.skinning import SkinnedHair, padded, push_off_head, skin_strands
 
 
@@ -61,6 +76,44 @@ class RefineParams:
     pull_level : float, default: 0.0
         ``paper``: a re-skinned vertex where the hair volume's occupancy is below this is
         drawn back toward its nearest guide (0: never; as ``GrowParams.pull_level``).
+    photo_curls : bool, default: True
+        ``paper``: curl the strands as the photos' orientation shows (see the module).
+    curl_radii, curl_pitches : tuple of float, default: (0.004, 0.006), (0.03, 0.04, 0.05)
+        The helix radii and pitches tried, metres (one pair for the whole hair).
+    curl_hands : tuple of int, default: (-1, 1)
+        Handedness tried: +-1 helices, 0 a planar wave across the strand.
+    curl_phases : int, default: 12
+        Phases tried per vertex.
+    curl_phase_jump : float, default: 0.1
+        Cost of one phase step between neighbouring vertices, in units of one segment's
+        full agreement with the photo (higher: phases change less along a strand).
+    curl_fade : float, default: 0.04
+        Arc length from the root over which the curl grows to its radius, metres.
+    curl_max_coherence : float, default: 0.62
+        The hair curls where the photos' orientation coherence over ``curl_coherence_scale``
+        is below this (:func:`~hairstudio.stages.strands.photo_curls.orientation_coherence`;
+        issue 13's cases: curly 0.59, wavy 0.64, the rest 0.70 and above); otherwise no
+        curl is fitted.
+    curl_coherence_scale : float, default: 0.004
+        Metres.
+    curl_min_gain : float, default: 0.0
+        The fitted curl is added only where it explains the photos' orientation better than
+        straight strands by this share of the confidence seen (curly: 0.06; short hair,
+        which the coherence leaves alone, 0.14: a helix of a strand or two periods acts as
+        a bend).
+    curl_depth_tolerance : float, default: 0.002
+        A curled segment counts as seen in a view where it lies at most this far behind
+        the straight hair's front, metres.
+    curl_front_margin, curl_front_fade : float, default: 0.006, 0.006
+        The curl is 0 on vertices less than ``curl_front_margin`` behind the hair's front,
+        seen from all round (the least deep of 16 views), and grows to full over
+        ``curl_front_fade``, metres. On the curly case at ``preview`` (held-out orientation
+        error / F1 at 2 mm / at 4 mm; straight 26.6 / 0.130 / 0.502): margin 0 29.4 /
+        0.205 / 0.740 with the input views' fronts only, 0.003 28.5 / 0.202 / 0.728,
+        0.006 27.8 / 0.201 / 0.716; the curls' phases are not where the photos' are to a
+        millimetre, and a front-most curl off the photo's costs orientation.
+    curl_gabor_iterations : int, default: 1
+        Passes of the Gabor bank on each photo.
     """
 
     enabled: bool = True
@@ -76,6 +129,20 @@ class RefineParams:
     min_explained: float = 0.6
     fade_vertices: int = 3
     pull_level: float = 0.0
+    photo_curls: bool = True
+    curl_radii: tuple = (0.004, 0.006)
+    curl_pitches: tuple = (0.03, 0.04, 0.05)
+    curl_hands: tuple = (-1, 1)
+    curl_phases: int = 12
+    curl_phase_jump: float = 0.1
+    curl_fade: float = 0.04
+    curl_max_coherence: float = 0.62
+    curl_coherence_scale: float = 0.004
+    curl_min_gain: float = 0.0
+    curl_depth_tolerance: float = 0.002
+    curl_front_margin: float = 0.006
+    curl_front_fade: float = 0.006
+    curl_gabor_iterations: int = 1
 
 
 def smooth_strands(strands: Strands, passes: int, head, head_margin: float) -> Strands:
@@ -131,8 +198,48 @@ def helix_detail(guides: Strands, normal_volume, params: RefineParams):
     return displacement, {"segments": int(stats[:, 0].sum()), "pieces_fitted": int(stats[:, 1].sum())}
 
 
-def refine_hair(hair: SkinnedHair, field, head, params: RefineParams):
-    """Helix detail on the guides, carried to the fill (a generator returning SkinnedHair)."""
+def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: RefineParams):
+    """The guides and the fill curled as the photos show, and what the fit chose.
+
+    Returns
+    -------
+    guides, filled : Strands or None
+        None where the hair does not curl.
+    stats : dict
+        ``curl_coherence``, and where the hair curls ``curl_gain``, ``curl_radius_mm``,
+        ``curl_pitch_mm``, ``curl_hand``, ``curled_strands``.
+    """
+    views = view_orientations(capture, masks, params.curl_gabor_iterations)
+    coherence = orientation_coherence(views, masks, cameras, params.curl_coherence_scale)
+    if coherence >= params.curl_max_coherence:
+        return None, None, {"curl_coherence": round(coherence, 4)}
+    strands = hair.strands
+    fit = fit_curls(strands, views, cameras, head, params.curl_radii, params.curl_pitches,
+                    params.curl_hands, params.curl_phases, params.curl_phase_jump,
+                    params.curl_fade, params.curl_min_gain, params.curl_depth_tolerance)
+    stats = {"curl_coherence": round(coherence, 4), "curl_gain": round(fit.gain, 4),
+             "curl_radius_mm": round(fit.radius * 1000, 2),
+             "curl_pitch_mm": round(fit.pitch * 1000, 2), "curl_hand": fit.hand,
+             "curled_strands": int(fit.curled.sum())}
+    # How deep each vertex lies in the hair, seen from all round it (the held-out views too).
+    around = shell_cameras(strands, SHELL_PIXELS_PER_METRE)
+    below = depth_below_front(strands, around, front_depths(strands, around, head))
+    scale = np.clip((below - params.curl_front_margin) / max(params.curl_front_fade, 1e-9),
+                    0.0, 1.0)
+    moved = push_off_head(apply_curls(strands, fit, head, params.curl_fade, scale), head,
+                          params.head_margin)
+    moved = Strands(moved.astype(np.float32), strands.offsets.copy())
+    split = len(hair.guides)
+    offsets = moved.offsets
+    guides = Strands(moved.points[:offsets[split]].copy(), offsets[:split + 1].copy())
+    filled = Strands(moved.points[offsets[split]:].copy(), offsets[split:] - offsets[split])
+    return guides, filled, stats
+
+
+def refine_hair(hair: SkinnedHair, field, head, params: RefineParams, capture=None, masks=None,
+                cameras=None):
+    """Helix detail on the guides, carried to the fill, then curls from the photos (a
+    generator returning SkinnedHair)."""
     if field.normal is None:
         raise ValueError("the paper's refinement needs the normal volume (field method 'paper')")
     yield Progress(0.0, f"fitting piecewise helices to {len(hair.guides)} guides")
@@ -146,14 +253,22 @@ def refine_hair(hair: SkinnedHair, field, head, params: RefineParams):
     yield Progress(0.5, f"{stats['pieces_fitted']} helix pieces; skinning the fill again")
     filled = skin_strands(guides, hair.binding, head, params.head_margin, field.occupancy,
                           params.pull_level)
-    return hair.with_guides(guides, filled, stats)
+    refined = hair.with_guides(guides, filled, stats)
+    if params.photo_curls and capture is not None and masks and cameras:
+        yield Progress(0.7, "fitting curls to the photos' orientation")
+        guides, filled, curl_stats = curl_from_photos(refined, capture, masks, cameras, head,
+                                                      params)
+        stats.update(curl_stats)
+        if guides is not None:
+            refined = hair.with_guides(guides, filled, stats)
+    return refined
 
 
 class Refine(Stage):
     """Strand detail: piecewise helices (``paper``) or smoothing (``simple``)."""
 
-    name, version = "refine", 4
-    inputs = ("strands", "field", "head")
+    name, version = "refine", 5
+    inputs = ("strands", "field", "head", "capture", "masks", "cameras")
     Params = RefineParams
 
     def run(self, inputs, params: RefineParams):
@@ -166,7 +281,9 @@ class Refine(Stage):
         if isinstance(strands, SkinnedHair):
             if params.method != "paper":
                 raise ValueError("the simple refinement smooths Strands, not skinned hair")
-            hair = yield from refine_hair(strands, inputs["field"], inputs["head"], params)
+            hair = yield from refine_hair(strands, inputs["field"], inputs["head"], params,
+                                          inputs.get("capture"), inputs.get("masks"),
+                                          inputs.get("cameras"))
             return hair
         if params.method == "paper":
             raise ValueError("the paper's refinement needs skinned hair (grow method 'paper')")
