@@ -95,7 +95,8 @@ class RefineParams:
         issue 13's cases: curly 0.59, wavy 0.64, the rest 0.70 and above); otherwise no
         curl is fitted.
     curl_coherence_scale : float, default: 0.004
-        Metres.
+        Standard deviation of the Gaussian the coherence averages the orientation over,
+        metres (about a curl's radius).
     curl_min_gain : float, default: 0.0
         The fitted curl is added only where it explains the photos' orientation better than
         straight strands by this share of the confidence seen (curly: 0.06; short hair,
