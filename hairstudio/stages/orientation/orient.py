@@ -3,10 +3,16 @@
 ``texture`` (the paper's method): the synthesized hair texture's strand orientation per
 texel, in the texel's tangent plane, with Chai et al. 2012's iterative refinement
 (:mod:`hairstudio.stages.orientation.direction_texture`); its root-to-tip sign by a binary min-cut over
-small clusters with the growth prior as a soft term and the user's direction strokes as
-hard constraints (:mod:`hairstudio.stages.orientation.disambiguate`). ``photos`` (the foundation,
-kept as a baseline): each photo's 2D orientation lifted onto the tangent planes and
-blended, signed by the growth prior texel by texel.
+small clusters with a soft prior and the user's direction strokes as hard constraints
+(:mod:`hairstudio.stages.orientation.disambiguate`). ``photos`` (the foundation, kept as a
+baseline): each photo's 2D orientation lifted onto the tangent planes and blended, signed
+by the prior texel by texel.
+
+The prior (``prior``): ``model``, the retrieved database model's strands carried by the
+deformation (:mod:`hairstudio.stages.orientation.model_prior`), which knows that a bun's
+or a ponytail's hair runs up or back into the tie, with the growth prior where the model
+has no strand near; or ``growth``, the growth prior alone (away from the crown near the
+scalp, down lower down; before version 3).
 """
 
 from __future__ import annotations
@@ -22,10 +28,14 @@ from hairstudio.render import dilate_texture, rasterize_mesh
 from hairstudio.stages.orientation.direction_texture import orientation_on_surface
 from hairstudio.stages.orientation.disambiguate import growth_prior_field, solve_signs
 from hairstudio.stages.orientation.gabor import orientation_field
+from hairstudio.stages.orientation.model_prior import (carry_points, model_prior_field,
+                                                       strand_segments)
 from hairstudio.stages.inputs.projection import sample_bilinear, view_weights
 from hairstudio.stages.orientation.surface_lookup import texel_size
 
 METHODS = ("texture", "photos")
+#: Root-to-tip priors: the retrieved model's strands (growth where it has none), or growth.
+PRIORS = ("model", "growth")
 #: The five inspection views of the paper: name -> view direction.
 DEBUG_VIEWS = {"front": (0.0, 0.0, -1.0), "back": (0.0, 0.0, 1.0), "left": (-1.0, 0.0, 0.0),
                "right": (1.0, 0.0, 0.0), "top": (0.0, -1.0, 0.0)}
@@ -52,7 +62,16 @@ class OrientParams:
     smoothness : float, default: 1
         Weight of neighbouring clusters pointing the same way.
     prior_weight : float, default: 0.05
-        Weight of the growth prior per cluster, relative to ``smoothness``.
+        Weight of the prior per cluster, relative to ``smoothness``.
+    prior : str, default: "model"
+        The soft root-to-tip prior. ``model``: the tangents of the retrieved database
+        model's strands (root to tip, carried by ``deform``'s displacement of G_MC) within
+        about ``model_radius``, blending into the growth prior farther away (and the
+        growth prior alone when the model has no strands, e.g. the visual hull);
+        ``growth``: the growth prior alone (``near_scalp``, ``downward_bias``).
+    model_radius : float, default: 0.01
+        ``model``: metres; a model strand this far from a sample still has 61 % of the
+        say there, at three times this the growth prior has it all.
     near_scalp : float, default: 0.04
         Metres from the scalp over which the prior turns from "away from the crown" to
         "down".
@@ -76,6 +95,8 @@ class OrientParams:
     cluster_size: float = 0.003
     smoothness: float = 1.0
     prior_weight: float = 0.05
+    prior: str = "model"
+    model_radius: float = 0.01
     near_scalp: float = 0.04
     downward_bias: float = 0.3
     strokes: tuple = ()
@@ -117,6 +138,48 @@ def growth_prior(positions: np.ndarray, crown: np.ndarray, downward_bias: float)
     away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-9)
     prior = away + downward_bias * np.array([0.0, -1.0, 0.0])
     return prior / np.maximum(np.linalg.norm(prior, axis=1, keepdims=True), 1e-9)
+
+
+def sign_prior(positions: np.ndarray, head, shape: dict, params: OrientParams):
+    """The soft root-to-tip prior of ``params.prior`` at sample positions.
+
+    Parameters
+    ----------
+    positions : (N, 3) float, metres
+    head : HeadModel
+    shape : dict
+        ``model`` (the retrieved HairModel), ``smoothed`` (G_MC) and ``deformed``
+        (G_DEF); any may be missing or None (then the growth prior alone).
+    params : OrientParams
+
+    Returns
+    -------
+    prior : (N, 3) float64
+        Length at most 1 (unit where the growth prior decides alone).
+    share : (N,) float64
+        The model's share of the prior (0: growth prior).
+    """
+    if params.prior not in PRIORS:
+        raise InputError(None, f"unknown root-to-tip prior {params.prior!r} "
+                               f"(expected {' or '.join(PRIORS)})")
+    growth = growth_prior_field(positions, head, params.near_scalp, params.downward_bias)
+    model = shape.get("model")
+    strands = getattr(model, "strands", None)
+    if params.prior == "growth" or strands is None or len(strands) == 0:
+        return growth, np.zeros(len(positions))
+    midpoints, tangents = strand_segments(strands)
+    smoothed, deformed = shape.get("smoothed"), shape.get("deformed")
+    if smoothed is not None and deformed is not None \
+            and len(smoothed.vertices) == len(deformed.vertices):
+        # The tangents are carried with the points: each segment's ends move, and its
+        # tangent is the moved chord.
+        half = 0.5 * tangents * 1e-3
+        ends = carry_points(np.concatenate([midpoints - half, midpoints + half]), smoothed,
+                            deformed)
+        midpoints = 0.5 * (ends[:len(half)] + ends[len(half):])
+        chord = ends[len(half):] - ends[:len(half)]
+        tangents = chord / np.maximum(np.linalg.norm(chord, axis=1, keepdims=True), 1e-12)
+    return model_prior_field(positions, midpoints, tangents, growth, params.model_radius)
 
 
 def lift_to_tangent_plane(angle: np.ndarray, camera, normals: np.ndarray) -> np.ndarray:
@@ -317,8 +380,10 @@ def render_direction_views(surface, directions: DirectionTexture, size: int = 51
     return views
 
 
-def photo_directions(surface, capture, masks, cameras, head, params: OrientParams):
-    """The foundation's method (a generator returning a DirectionTexture)."""
+def photo_directions(surface, capture, masks, cameras, head, params: OrientParams,
+                     shape: dict | None = None):
+    """The foundation's method (a generator returning a DirectionTexture); ``shape`` as
+    :func:`sign_prior` takes it."""
     view_angles, view_confidence = {}, {}
     for step, name in enumerate(masks):
         yield Progress(0.8 * step / len(masks), f"Gabor orientation of {name}")
@@ -327,7 +392,10 @@ def photo_directions(surface, capture, masks, cameras, head, params: OrientParam
     yield Progress(0.8, "lifting orientations onto the surface")
     positions = surface.positions[surface.valid].astype(np.float64)
     normals = surface.normals[surface.valid].astype(np.float64)
-    prior = growth_prior(positions, crown_of(head), params.downward_bias)
+    prior, share = sign_prior(positions, head, shape or {}, params)
+    if not share.any():
+        # No model strands to go by: the foundation's own prior (the crown, and down).
+        prior = growth_prior(positions, crown_of(head), params.downward_bias)
     direction_sum = np.zeros_like(positions)
     weight_sum = np.zeros(len(positions))
     confidence_sum = np.zeros(len(positions))
@@ -357,8 +425,10 @@ def photo_directions(surface, capture, masks, cameras, head, params: OrientParam
                             np.zeros((size, size), dtype=bool), {}, view_angles, view_confidence)
 
 
-def texture_directions(surface, texture, cameras, head, params: OrientParams):
-    """The paper's method (a generator returning a DirectionTexture)."""
+def texture_directions(surface, texture, cameras, head, params: OrientParams,
+                       shape: dict | None = None):
+    """The paper's method (a generator returning a DirectionTexture); ``shape`` as
+    :func:`sign_prior` takes it."""
     pixel = params.pixel_spacing
     if pixel <= 0:
         pixel = 1.0 / float(np.median([camera.pixels_per_metre for camera in cameras.values()]))
@@ -374,12 +444,10 @@ def texture_directions(surface, texture, cameras, head, params: OrientParams):
     stroke_sample = np.zeros((len(rows), 3))
     stroked = valid & (np.abs(strokes).sum(-1) > 0)
     stroke_sample[orientation.texel_sample[stroked]] = strokes[stroked]
+    prior, share = sign_prior(positions, head, shape or {}, params)
     labelling = solve_signs(positions, normals, orientation.direction, orientation.confidence,
-                            orientation.chart, growth_prior_field(positions, head,
-                                                                  params.near_scalp,
-                                                                  params.downward_bias),
-                            stroke_sample, params.cluster_size, params.smoothness,
-                            params.prior_weight)
+                            orientation.chart, prior, stroke_sample, params.cluster_size,
+                            params.smoothness, params.prior_weight)
     signed = orientation.direction * labelling.sign[:, None].astype(np.float32)
     size = surface.texture_size
     direction = np.zeros((size, size, 3), np.float32)
@@ -393,7 +461,9 @@ def texture_directions(surface, texture, cameras, head, params: OrientParams):
     values = np.where(length > 1e-6, values / np.maximum(length, 1e-12), 0.0)
     direction[valid] = values
     confidence[valid] = np.where(length[:, 0] > 1e-6, orientation.confidence[index], 0.0)
-    stats = dict(labelling.stats, samples=int(len(rows)), stride=int(orientation.stride),
+    stats = dict(labelling.stats, prior=params.prior,
+                 model_prior_share=round(float(share.mean()), 4), samples=int(len(rows)),
+                 stride=int(orientation.stride),
                  spacing_mm=round(orientation.spacing * 1000, 3))
     return DirectionTexture(direction, confidence, stroked, stats)
 
@@ -411,18 +481,21 @@ def direction_preview(directions: DirectionTexture, size: int = 512) -> np.ndarr
 class Orient(Stage):
     """Direction texture on G: orientation in tangent planes, then root-to-tip signs."""
 
-    name, version = "orient", 2
-    inputs = ("surface", "texture", "capture", "masks", "cameras", "head")
+    name, version = "orient", 3
+    inputs = ("surface", "texture", "capture", "masks", "cameras", "head", "model",
+              "smoothed", "deformed")
     Params = OrientParams
 
     def run(self, inputs, params: OrientParams):
         surface, cameras, head = inputs["surface"], inputs["cameras"], inputs["head"]
+        # The retrieved model and the deformation that carries its strands (the prior).
+        shape = {name: inputs.get(name) for name in ("model", "smoothed", "deformed")}
         if params.method == "texture":
             result = yield from texture_directions(surface, inputs["texture"], cameras, head,
-                                                   params)
+                                                   params, shape)
         elif params.method == "photos":
             result = yield from photo_directions(surface, inputs["capture"], inputs["masks"],
-                                                 cameras, head, params)
+                                                 cameras, head, params, shape)
         else:
             raise InputError(None, f"unknown orientation method {params.method!r} "
                                    f"(expected {' or '.join(METHODS)})")
