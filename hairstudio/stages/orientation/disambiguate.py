@@ -6,10 +6,11 @@ per cluster says whether that axis runs root to tip. The labelling minimises
 
     E(x) = sum_i u_i(x_i) + sum_(i,j) w_ij [cluster i and j point opposite ways]
 
-where ``u_i`` is the soft growth prior (away from the scalp near it, along gravity lower
-down) weighted by how clearly the cluster's axis agrees or disagrees with it, ``w_ij``
-rewards neighbours that point the same way (in proportion to their confidence and to
-how parallel their axes are), and clusters under a user's direction stroke are hard
+where ``u_i`` is a soft prior (the growth prior: away from the scalp near it, along
+gravity lower down; or the retrieved model's strands, :mod:`.model_prior`) weighted by
+how clearly the cluster's axis agrees or disagrees with it, ``w_ij`` rewards neighbours
+that point the same way (in proportion to their confidence and to how parallel their
+axes are), and clusters under a user's direction stroke are hard
 constraints. Before solving, the axes are oriented along a maximum spanning tree of the
 neighbour graph, which makes every coupling attractive except on cycles the orientation
 field cannot be oriented around (its half-turn singularities and noise); those few are
@@ -231,7 +232,9 @@ def solve_signs(positions, normals, direction, confidence, chart, prior, stroke_
     chart : (N,) int
         Atlas chart of each sample (a cluster never spans two).
     prior : (N, 3) float
-        Soft root-to-tip prior (:func:`growth_prior_field`).
+        Soft root-to-tip prior (:func:`growth_prior_field`, or
+        :func:`~hairstudio.stages.orientation.model_prior.model_prior_field`), of length at
+        most 1: its length is how sure it is.
     stroke_direction : (N, 3) float
         Root-to-tip directions from the user's strokes, zero where none.
     cluster_size : float, default: 0.003
