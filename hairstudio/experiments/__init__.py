@@ -10,7 +10,7 @@ per setting, a column per input view and held-out 45-degree view, the truth on t
 - :mod:`.texture` — Figs. 5 and 8: blend vs synthesis vs synthesis without flow frames;
 - :mod:`.strands` — the paper's strands vs no refinement vs the simple growth;
 - :mod:`.cases` — the cases (the sample, procedural styles outside the database) and
-  what is measured; :mod:`.figures` — the grids and plots; :mod:`.parallel` — each
+  what is measured; :mod:`.noise` — cameras the user got wrong; :mod:`.figures` — the grids and plots; :mod:`.parallel` — each
   experiment's settings as tasks, run here or in worker processes.
 """
 

@@ -11,13 +11,10 @@ outline, :mod:`hairstudio.stages.inputs.camera_fit`).
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-from hairstudio.core.capture import Capture
 from hairstudio.experiments.cases import measure, reconstruct
-from hairstudio.stages.inputs.camera_fit import turned_camera
+from hairstudio.experiments.noise import noisy_capture
 from hairstudio.stages.graph import build_pipeline
 
 #: Noise levels: degrees on the view directions, per cent of the image height in the plane.
@@ -26,30 +23,6 @@ SIGMAS = {"direction": (0, 5, 10, 25), "in-plane": (0, 1, 2, 5),
 UNITS = {"direction": "deg", "in-plane": "% of the image", "direction, refined": "deg"}
 #: Kinds whose cameras the ``cameras`` stage refines against the photos' outlines.
 REFINED = ("direction, refined",)
-
-
-def noisy_camera(camera, kind: str, sigma: float, rng: np.random.Generator, centre):
-    """``camera`` with noise of ``kind`` (``direction``, ``direction, refined`` or
-    ``in-plane``) and size ``sigma``."""
-    if kind in ("direction",) + REFINED:
-        yaw, pitch = np.radians(rng.normal(0.0, sigma, 2))
-        return turned_camera(camera, yaw, pitch, centre)
-    P = camera.P.copy()
-    shift = rng.normal(0.0, sigma / 100 * camera.height, 2)
-    scale = 1.0 + rng.normal(0.0, sigma / 100)
-    middle = np.array([(camera.width - 1) / 2, (camera.height - 1) / 2])
-    P[:, :3] *= scale
-    P[:, 3] = scale * (camera.P[:, 3] - middle) + middle + shift
-    return type(camera)(camera.name, P, camera.direction, camera.width, camera.height)
-
-
-def noisy_capture(capture, head, kind: str, sigma: float, seed: int) -> Capture:
-    rng = np.random.default_rng(seed)
-    centre = head.centre
-    views = tuple(dataclasses.replace(view, camera=noisy_camera(view.camera, kind, sigma, rng,
-                                                                 centre))
-                  for view in capture.views)
-    return Capture(views, capture.path)
 
 
 def tasks(case_names, seeds: int = 3, sigmas=None) -> list:

@@ -19,6 +19,7 @@ import numpy as np
 from hairstudio.core.errors import InputError
 from hairstudio.eval.evaluate import compare_views, view_cameras
 from hairstudio.eval.strand_metrics import strand_scores
+from hairstudio.experiments.noise import noisy_capture
 from hairstudio.io.strand_formats import read_data
 from hairstudio.reconstruction import load_inputs, run_pipeline
 from hairstudio.resources import make_sample, sample_dir
@@ -115,8 +116,6 @@ def load_case(name: str, out, size: int = 800, strand_count: int = 6000) -> Case
     capture, head = load_inputs(folder / "cameras.json")
     given = None
     if name in NOISY_CASES:
-        from hairstudio.experiments.camera_noise import noisy_capture
-
         _, sigma, seed = NOISY_CASES[name]
         given = noisy_capture(capture, head, "direction", sigma, seed)
     return Case(name, capture, head, read_data(folder / "truth.data"), given)
