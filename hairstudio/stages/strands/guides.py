@@ -86,6 +86,12 @@ class GuidesParams:
     coverage_slide_degrees : float, default: 80
         ``max_slide_degrees`` of the coverage guides, which go where the others did not
         (along the hair volume's walls, e.g. its front edge by the face, the shoulders).
+    coverage_join_radius : float, default: 0.01
+        A coverage guide whose way back ends this close to a guide, not on the scalp,
+        continues that guide, metres (0: it is dropped). On issue 13's bun at ``full``
+        the guides run up to the bun's base and stop where it coils, and no way back from
+        the coil reaches the scalp: 0 -> 5 -> 10 mm took its F1 at 4 mm 0.527 -> 0.693 ->
+        0.735, input IoU 0.940 -> 0.962 -> 0.964, held-out 0.903 -> 0.929 -> 0.933.
     smoothing_passes : int, default: 30
         Passes of (1/4, 1/2, 1/4) smoothing of each guide's interior vertices after tracing
         (the field's voxel-scale jitter; roots and tips stay, nothing moves toward the head).
@@ -125,6 +131,7 @@ class GuidesParams:
     coverage_radius: float = 0.006
     coverage_turn_degrees: float = 89.0
     coverage_slide_degrees: float = 80.0
+    coverage_join_radius: float = 0.01
     max_slide_degrees: float = 15.0
     max_floor_slide_degrees: float = 15.0
     smoothing_passes: int = 30
@@ -336,21 +343,30 @@ def spread_choice(cells: np.ndarray, spacing: int, rng: np.random.Generator) -> 
     return order[np.sort(first)]
 
 
-def coverage_guides(field, head, points: np.ndarray, budget: int, params: GuidesParams,
-                    rng: np.random.Generator):
+def coverage_guides(field, head, guides: list, guide_normals: np.ndarray, budget: int,
+                    params: GuidesParams, rng: np.random.Generator):
     """Guides through hair the others missed: (list of (K, 3) float32 polylines, (N, 3) normals).
 
     Rounds of seeds in the uncovered hair (one per block of twice the coverage radius)
     are integrated backward; those that reach the scalp (within three steps and the
-    margin) become guides rooted at the nearest scalp point, and cover their hair before
-    the next round.
+    margin) become guides rooted at the nearest scalp point, those that end within
+    ``coverage_join_radius`` of a guide continue it (its root, its path to there, then the
+    seed's), and both cover their hair before the next round.
+
+    Parameters
+    ----------
+    guides : list of (K, 3) float32
+        The guides so far, root first.
+    guide_normals : (len(guides), 3) float
+        Their roots' scalp normals.
     """
     polylines, normals = [], []
     backward_params = dataclasses.replace(params, max_turn_degrees=params.coverage_turn_degrees)
     occupancy = field.occupancy
     block = max(1, int(round(2 * params.coverage_radius / occupancy.spacing)))
     scalp_normals = head.scalp.face_normals()
-    covered = [points]
+    steps = int(math.ceil(params.max_length / params.step))
+    covered = list(guides)
     for _ in range(4):
         wanted = budget - len(polylines)
         if wanted <= 0:
@@ -374,18 +390,33 @@ def coverage_guides(field, head, points: np.ndarray, budget: int, params: Guides
         ends = back[np.arange(len(seeds)), back_counts - 1].astype(np.float64)
         squared, faces, closest = igl.point_mesh_squared_distance(ends, head.scalp.vertices,
                                                                   head.scalp.faces)
-        reached = np.flatnonzero(np.sqrt(squared) < 3 * params.step + params.head_margin)[:wanted]
+        on_scalp = np.sqrt(squared) < 3 * params.step + params.head_margin
+        starts = {int(s): closest[s][None].astype(np.float32) for s in np.flatnonzero(on_scalp)}
+        root_normals = {s: scalp_normals[faces[s]] for s in starts}
+        if params.coverage_join_radius > 0 and not on_scalp.all():
+            # Hair that the field does not lead back to the scalp (a bun's coil, where the
+            # guides end at its base) continues the guide that came nearest.
+            pool = covered[:len(guides)] + polylines
+            owner = np.repeat(np.arange(len(pool)), [len(line) for line in pool])
+            vertex = np.concatenate([np.arange(len(line)) for line in pool])
+            distance, nearest = cKDTree(np.concatenate(pool)).query(ends[~on_scalp])
+            for s, d, n in zip(np.flatnonzero(~on_scalp), distance, nearest):
+                if d < params.coverage_join_radius:
+                    line = pool[owner[n]]
+                    starts[int(s)] = line[:vertex[n] + 1]
+                    root_normals[int(s)] = (guide_normals[owner[n]] if owner[n] < len(guides)
+                                            else normals[owner[n] - len(guides)])
+        reached = np.array(sorted(starts), dtype=np.int64)[:wanted]
         if not len(reached):
             break
         forward, forward_counts = trace_guides(field, head, seeds[reached], headings[reached], params,
                                                root_steps=0,
                                                max_slide_degrees=params.coverage_slide_degrees)
-        steps = int(math.ceil(params.max_length / params.step))
         for k, s in enumerate(reached):
-            path = np.concatenate([closest[s][None].astype(np.float32), back[s, :back_counts[s]][::-1],
+            path = np.concatenate([starts[s], back[s, :back_counts[s]][::-1],
                                    forward[k, 1:forward_counts[k]]])[:steps + 1]
             polylines.append(path)
-            normals.append(scalp_normals[faces[s]])
+            normals.append(root_normals[s])
             covered.append(path)
     return polylines, np.array(normals, dtype=np.float64).reshape(-1, 3)
 
@@ -403,8 +434,8 @@ def grow_guides(field, head, params: GuidesParams):
     polylines = [points[s, :counts[s]] for s in range(len(roots))]
     if coverage > 0:
         yield Progress(0.6, f"up to {coverage} guides through the hair the others missed")
-        extra, extra_normals = coverage_guides(field, head, np.concatenate(polylines), coverage,
-                                               params, rng)
+        extra, extra_normals = coverage_guides(field, head, polylines, normals, coverage, params,
+                                               rng)
         polylines += extra
         normals = np.concatenate([normals, extra_normals])
     strands = cut_tip_hooks(Strands.from_list(polylines),
@@ -420,7 +451,7 @@ def grow_guides(field, head, params: GuidesParams):
 class Guides(Stage):
     """Guide strands from blue-noise roots, integrated through the field."""
 
-    name, version = "guides", 6
+    name, version = "guides", 7
     inputs = ("field", "head")
     Params = GuidesParams
 
