@@ -152,3 +152,40 @@ def test_a_guides_first_step_may_turn_from_the_roots_heading_and_later_ones_may_
     np.testing.assert_allclose(points[:, 1:], np.broadcast_to([0.02, 0.048], (len(points), 2)),
                                atol=1e-3)
     assert 0.04 < points[-1, 0] < 0.06
+
+
+
+def test_coverage_guides_continue_a_guide_where_the_way_back_misses_the_scalp(thin_hair, head,
+                                                                            monkeypatch):
+    """Where a coverage guide's way back ends off the scalp but near a guide (a bun's coil:
+    the guides stop at its base, and no way back from the coil reaches the scalp), the new
+    guide continues that guide: its root, its path to the nearest vertex, then the seed's."""
+    import dataclasses
+
+    from hairstudio.stages.strands import guides as guides_module
+
+    field = thin_field(thin_hair, head, 75.0)
+    root, normal = head.scalp.vertices[np.argmax(head.scalp.vertices[:, 1])], np.array([0, 1, 0])
+    guide = (root + 0.004 * np.arange(12)[:, None] * normal).astype(np.float32)
+    joint = guide[6] + np.array([0.003, 0.0, 0.0], np.float32)   # 3 mm off its seventh vertex
+
+    def traced(field, head, seeds, headings, params, backward=False, **_):
+        """Every way back ends at ``joint`` (off the scalp), every way on is one step."""
+        points = np.zeros((len(seeds), 3, 3), np.float32)
+        points[:, 0] = seeds
+        points[:, 1] = joint if backward else seeds + params.step * headings
+        return points, np.full(len(seeds), 2, np.int64)
+
+    monkeypatch.setattr(guides_module, "trace_guides", traced)
+    made = {}
+    for radius in (0.0, 0.005):
+        params = dataclasses.replace(GUIDES, coverage_join_radius=radius)
+        made[radius] = guides_module.coverage_guides(field, head, [guide], normal[None], 20,
+                                                     params, np.random.default_rng(0))
+    assert made[0.0][0] == []                   # off the scalp and not joined: dropped
+    polylines, normals = made[0.005]
+    assert len(polylines) == 20
+    for line in polylines:
+        np.testing.assert_array_equal(line[:7], guide[:7])
+        np.testing.assert_array_equal(line[7], joint)
+    np.testing.assert_array_equal(normals, np.repeat(normal[None], 20, axis=0))
