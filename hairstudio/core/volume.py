@@ -87,3 +87,28 @@ class Volume:
                                                  mode="constant", cval=fill, output=output,
                                                  prefilter=order > 1)
                          for c in range(values.shape[3])], axis=1)
+
+    def gradient_direction(self, points, centre) -> np.ndarray:
+        """Unit gradient of a scalar (distance) volume at world points.
+
+        Central differences one voxel apart; where the gradient vanishes (a distance
+        field's medial axis, or outside the grid) the direction away from ``centre``.
+
+        Parameters
+        ----------
+        points : (N, 3) float, metres
+        centre : (3,) float, metres
+
+        Returns
+        -------
+        (N, 3) float64 unit vectors
+        """
+        points = np.asarray(points, dtype=np.float64)
+        step = self.spacing
+        gradient = np.stack([self.sample(points + step * axis, fill=1.0)
+                             - self.sample(points - step * axis, fill=1.0)
+                             for axis in np.eye(3)], axis=1) / (2.0 * step)
+        length = np.linalg.norm(gradient, axis=1, keepdims=True)
+        away = points - np.asarray(centre, dtype=np.float64)
+        away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-12)
+        return np.where(length > 0.1, gradient / np.maximum(length, 1e-12), away)

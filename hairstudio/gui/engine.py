@@ -41,8 +41,11 @@ from hairstudio.core.pipeline import Pipeline, ResultCache
 _RUN_IDS = itertools.count(1)
 #: Results kept by the worker (and by default by a session), least recently used dropped.
 CACHE_CAPACITY = 40
-#: How much lower the worker process's priority is than the window's (POSIX nice).
-WORKER_NICENESS = 10
+#: How much lower the worker process's priority is than the window's (POSIX nice), unless
+#: ``$HAIRSTUDIO_WORKER_NICENESS`` says. 5, not 10: the window still comes first (its one
+#: thread weighs three times a worker thread), but beside other busy programs a worker at 10
+#: got a tenth of a core and took minutes to start (two busy loops on two cores).
+WORKER_NICENESS = 5
 #: Share of the machine's memory the worker process may address (see worker_memory_limit).
 WORKER_MEMORY_SHARE = 0.6
 #: Least seconds between two plain progress messages of one node (previews always go).
@@ -186,6 +189,14 @@ class Worker:
         self.send(("done", run_id, status, self.cache.keys(), time.monotonic()))
 
 
+def worker_niceness() -> int:
+    """``$HAIRSTUDIO_WORKER_NICENESS`` (0 to 19), else :data:`WORKER_NICENESS`."""
+    try:
+        return min(max(int(os.environ["HAIRSTUDIO_WORKER_NICENESS"]), 0), 19)
+    except (KeyError, ValueError):
+        return WORKER_NICENESS
+
+
 def worker_memory_limit() -> int | None:
     """Bytes of address space the worker may use: ``$HAIRSTUDIO_WORKER_MEMORY_GB``, else
     :data:`WORKER_MEMORY_SHARE` of the machine's memory (None when unknown).
@@ -225,7 +236,7 @@ def _process_main(connection, cancel_upto) -> None:
     """The worker process: handle messages until ``quit`` or the window goes away."""
     try:
         # Background work: on a busy machine the window's process comes first.
-        os.nice(WORKER_NICENESS)
+        os.nice(worker_niceness())
     except (AttributeError, OSError):
         pass
     limit_memory(worker_memory_limit())

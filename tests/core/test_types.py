@@ -47,3 +47,18 @@ def test_volume_trilinear_sampling_reproduces_a_linear_function():
     queries = np.random.default_rng(0).random((50, 3))
     assert np.allclose(volume.sample(queries), queries @ [1.0, 2.0, 3.0], atol=1e-5)
     assert volume.sample([[5.0, 5.0, 5.0]], fill=-1.0)[0] == -1.0
+
+
+def test_volume_gradient_direction_of_a_sphere_s_distance_is_radial():
+    volume = Volume.around([-0.1] * 3, [0.1] * 3, 0.005)
+    volume.values[:] = (np.linalg.norm(volume.grid_points(), axis=1) - 0.05).reshape(volume.shape)
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(50, 3))
+    points *= rng.uniform(0.02, 0.09, (50, 1)) / np.linalg.norm(points, axis=1, keepdims=True)
+    directions = volume.gradient_direction(points, np.zeros(3))
+    radial = points / np.linalg.norm(points, axis=1, keepdims=True)
+    assert np.allclose(np.linalg.norm(directions, axis=1), 1.0)
+    assert np.degrees(np.arccos(np.clip((directions * radial).sum(1), -1, 1))).max() < 3.0
+    # Where the gradient vanishes (a constant volume), away from the centre.
+    volume.values[:] = 0.0
+    assert np.allclose(volume.gradient_direction(points, np.zeros(3)), radial)

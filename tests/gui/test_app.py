@@ -50,7 +50,8 @@ def test_a_crashed_session_is_offered_back(small_sample, runner, tmp_path):
     state = AppState(tmp_path / "state")
     window = create_window(small_sample / "cameras.json", state=state, ask=Answers(), runner=runner)
     window.show()
-    assert wait_until(lambda: window.session.is_ready, 60)
+    # The first window of a test run may be the one whose engine builds the database.
+    assert wait_until(lambda: window.session.is_ready, 120)
     window.session.auto_run = False
     window.add_segment_stroke("left", "hair", [(50.0, 60.0), (55.0, 64.0)])
     files.autosave(window)

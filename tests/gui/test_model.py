@@ -122,6 +122,16 @@ def test_the_worker_memory_cap(monkeypatch):
     assert worker_memory_limit() > 2**30  # a share of the machine's memory
 
 
+def test_the_worker_niceness(monkeypatch):
+    from hairstudio.gui.engine import WORKER_NICENESS, worker_niceness
+
+    monkeypatch.delenv("HAIRSTUDIO_WORKER_NICENESS", raising=False)
+    assert worker_niceness() == WORKER_NICENESS == 5  # below the window, not starved
+    for text, value in (("0", 0), ("12", 12), ("40", 19), ("-3", 0), ("low", WORKER_NICENESS)):
+        monkeypatch.setenv("HAIRSTUDIO_WORKER_NICENESS", text)
+        assert worker_niceness() == value, text
+
+
 def test_a_run_whose_worker_died_goes_on_then_gives_up(small_sample):
     from hairstudio.gui.engine import InlineRunner
     from hairstudio.gui.scheduler import RESUMES_AFTER_LOSS

@@ -231,19 +231,6 @@ def view_targets(mesh: TriangleMesh, hair_mask: np.ndarray, camera, params: Defo
     return mesh.vertices + camera.image_offsets_to_world(offsets), warp
 
 
-def _gradient_direction(volume, points: np.ndarray, centre: np.ndarray) -> np.ndarray:
-    """(N, 3) unit gradient of a distance volume at points (central differences, one
-    voxel); away from ``centre`` where the gradient vanishes (the head's medial axis)."""
-    step = volume.spacing
-    gradient = np.stack([volume.sample(points + step * axis, fill=1.0)
-                         - volume.sample(points - step * axis, fill=1.0)
-                         for axis in np.eye(3)], axis=1) / (2.0 * step)
-    length = np.linalg.norm(gradient, axis=1, keepdims=True)
-    away = points - centre
-    away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-12)
-    return np.where(length > 0.1, gradient / np.maximum(length, 1e-12), away)
-
-
 def push_out_of_head(vertices: np.ndarray, head, clearance: float, rounds: int = 4,
                      exact_rounds: int = 3) -> np.ndarray:
     """Move points inside the head, or nearer to it than ``clearance``, out to ``clearance``.
@@ -276,7 +263,7 @@ def push_out_of_head(vertices: np.ndarray, head, clearance: float, rounds: int =
         if not len(close):
             break
         moved[close] += ((clearance - distance[close])[:, None]
-                         * _gradient_direction(volume, moved[close], head.centre))
+                         * volume.gradient_direction(moved[close], head.centre))
     bound = clearance + 2.0 * volume.spacing
     for _ in range(exact_rounds):
         near = np.flatnonzero(volume.sample(moved, fill=1.0) < bound)
@@ -288,7 +275,7 @@ def push_out_of_head(vertices: np.ndarray, head, clearance: float, rounds: int =
         offset = moved[near] - closest
         length = np.linalg.norm(offset, axis=1, keepdims=True)
         outward = np.where(length > 1e-9, np.sign(distance)[:, None] * offset / np.maximum(length, 1e-12),
-                           _gradient_direction(volume, moved[near], head.centre))
+                           volume.gradient_direction(moved[near], head.centre))
         moved[near] = closest + clearance * outward
     return moved
 

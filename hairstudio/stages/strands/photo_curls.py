@@ -132,15 +132,8 @@ def curl_frames(points: np.ndarray, counts: np.ndarray, head):
     rows, last = np.arange(F), np.maximum(counts - 1, 1)
     tangent[rows, last] = points[rows, last] - points[rows, last - 1]
     tangent /= np.maximum(np.linalg.norm(tangent, axis=2, keepdims=True), 1e-12)
-    flat = points[live]
-    distance = head.signed_distance_volume()
-    h = distance.spacing
-    gradient = np.stack([distance.sample(flat + h * e, fill=1.0) - distance.sample(flat - h * e, fill=1.0)
-                         for e in np.eye(3)], axis=1)
-    centre = head.mesh.vertices.mean(axis=0)
-    radial = flat - centre
-    weak = np.linalg.norm(gradient, axis=1) < 1e-9
-    gradient[weak] = radial[weak]
+    # Outward: the head's distance gradient, away from its centre where that vanishes.
+    gradient = head.signed_distance_volume().gradient_direction(points[live], head.centre)
     outward = np.zeros_like(points)
     outward[live] = gradient
     side = np.cross(tangent, outward)

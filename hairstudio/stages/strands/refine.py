@@ -268,7 +268,7 @@ def refine_hair(hair: SkinnedHair, field, head, params: RefineParams, capture=No
 class Refine(Stage):
     """Strand detail: piecewise helices (``paper``) or smoothing (``simple``)."""
 
-    name, version = "refine", 5
+    name, version = "refine", 6
     inputs = ("strands", "field", "head", "capture", "masks", "cameras")
     Params = RefineParams
 
