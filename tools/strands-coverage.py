@@ -25,6 +25,7 @@ per case, keyed by the pipeline's keys) so that tuning the strands stages reruns
 """
 
 import argparse
+import ast
 import pickle
 import sys
 import time
@@ -65,8 +66,13 @@ def overrides_from(settings: list, preset: str) -> dict:
         name, value = item.split("=", 1)
         node, field = name.split(".")
         kind = type(getattr(presets[node], field))
-        overrides.setdefault(node, {})[field] = (value.lower() in ("1", "true") if kind is bool
-                                                 else kind(value))
+        if kind is bool:
+            parsed = value.lower() in ("1", "true")
+        elif kind in (tuple, list):  # --set refine.curl_radii=0.002,0.003
+            parsed = kind(ast.literal_eval(value if "," in value else value + ","))
+        else:
+            parsed = kind(value)
+        overrides.setdefault(node, {})[field] = parsed
     return overrides
 
 
