@@ -10,7 +10,7 @@ import tempfile
 
 import pytest
 
-from guitools import close_window, open_window, wait_until
+from guitools import Recorder, close_window, open_window, wait_until
 
 os.environ["HAIRSTUDIO_STATE"] = tempfile.mkdtemp(prefix="hairstudio-test-state-")
 # The fuzzing sets parameters to the limits of their fields: a 10^9-strand count must fail
@@ -33,21 +33,43 @@ def app(qapp):
     return qapp
 
 
-@pytest.fixture(scope="session")
-def runner(app):
-    """The engine process every GUI test shares (it starts in a few seconds)."""
+@pytest.fixture(scope="session", autouse=True)
+def _shared_runner_closed():
+    """Whatever opened the process's shared engine (the demo does), it is closed at the end."""
+    yield
     from hairstudio.gui.runner import Runner
 
-    runner = Runner.shared()
-    yield runner
     Runner.close_shared()
+
+
+@pytest.fixture(scope="module")
+def runner(app):
+    """The engine process of one test module's windows (it starts in a few seconds).
+
+    One per module, not one for the whole run: in two whole-suite runs (session 9's CI and
+    one in session 10, both on a loaded machine) every window after the fuzzing and the
+    kill tests waited in vain for a shared engine ("the engine did not start"), and one
+    stuck engine failed every module after it. Not yet explained; see the window
+    fixture's message, which carries the engine's last words.
+    """
+    from hairstudio.gui.runner import Runner
+
+    runner = Runner()
+    yield runner
+    runner.close()
 
 
 @pytest.fixture(scope="module")
 def window(small_sample, runner):
     """A window on the small sample, its engine ready and the first stages run."""
     window = open_window(small_sample / "cameras.json", runner)
-    assert wait_until(lambda: window.session.is_ready and not window.session.busy, 120), \
-        "the engine did not start"
+    said = Recorder(window.session.log)
+    try:
+        ready = wait_until(lambda: window.session.is_ready and not window.session.busy, 120)
+        assert ready, (f"the engine did not start (ready {window.session.is_ready}, busy "
+                       f"{window.session.busy}, restarts {runner.restarts}); it said: "
+                       f"{[text for text, *_ in said.calls[-12:]]}")
+    finally:
+        said.close()
     yield window
     close_window(window)
