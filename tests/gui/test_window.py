@@ -85,7 +85,14 @@ def test_a_camera_edit_reruns_only_downstream_stages(window, qtbot):
     assert cached == ["segment"]
     window.undo_stack.undo()
     assert session.adjustment("left").shift_u == 0
-    assert {n: session.state(n).status for n in session.nodes} == states
+    assert session.keys() == before  # the params are back, so are the keys
+    after = {n: session.state(n).status for n in session.nodes}
+    # The edited chain is back at once, from the cache. A stage further down may have left
+    # the cache meanwhile (it keeps CACHE_CAPACITY results, the least recently used go
+    # first), so it may be stale, but nothing else.
+    for node in ("segment", "cameras", "retrieve", "smooth"):
+        assert after[node] == states[node], node
+    assert all(after[n] == states[n] or after[n] == "stale" for n in session.nodes), after
     session.auto_run = True
     window.set_tool("navigate")
 
