@@ -10,7 +10,7 @@ import tempfile
 
 import pytest
 
-from guitools import Recorder, close_window, open_window, wait_until
+from guitools import close_window, open_window, wait_for_engine
 
 os.environ["HAIRSTUDIO_STATE"] = tempfile.mkdtemp(prefix="hairstudio-test-state-")
 # The fuzzing sets parameters to the limits of their fields: a 10^9-strand count must fail
@@ -63,13 +63,6 @@ def runner(app):
 def window(small_sample, runner):
     """A window on the small sample, its engine ready and the first stages run."""
     window = open_window(small_sample / "cameras.json", runner)
-    said = Recorder(window.session.log)
-    try:
-        ready = wait_until(lambda: window.session.is_ready and not window.session.busy, 120)
-        assert ready, (f"the engine did not start (ready {window.session.is_ready}, busy "
-                       f"{window.session.busy}, restarts {runner.restarts}); it said: "
-                       f"{[text for text, *_ in said.calls[-12:]]}")
-    finally:
-        said.close()
+    wait_for_engine(window)
     yield window
     close_window(window)

@@ -50,6 +50,20 @@ def open_window(path, runner, answers=None, size=(1280, 800), **options):
     return window
 
 
+def wait_for_engine(window, timeout: float = 120) -> None:
+    """Wait until the window's engine is ready and idle; else fail with its state and
+    its last log lines."""
+    session = window.session
+    said = Recorder(session.log)
+    try:
+        ready = wait_until(lambda: session.is_ready and not session.busy, timeout)
+        assert ready, (f"the engine did not start (ready {session.is_ready}, busy "
+                       f"{session.busy}, restarts {session.runner.restarts}); it said: "
+                       f"{[text for text, *_ in said.calls[-12:]]}")
+    finally:
+        said.close()
+
+
 def close_window(window) -> None:
     if getattr(window, "closed_by_test", False):
         return

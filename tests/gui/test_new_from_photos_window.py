@@ -5,7 +5,7 @@ import shutil
 
 import pytest
 
-from guitools import Answers, close_window, needs_display, open_window, wait_until
+from guitools import Answers, close_window, needs_display, open_window, wait_for_engine, wait_until
 from hairstudio.gui import new_project_dialog
 from hairstudio.resources import sample_dir
 
@@ -20,7 +20,7 @@ def test_new_from_photos_opens_the_guessed_project(small_sample, runner, tmp_pat
     answers = Answers()
     window = open_window(small_sample / "cameras.json", runner, answers)
     try:
-        assert wait_until(lambda: window.session.is_ready and not window.session.busy, 120)
+        wait_for_engine(window)
         assert window.new_action.shortcut().toString() == "Ctrl+N"
         dialog = new_project_dialog.start(window, [str(p) for p in photos])
         assert dialog is not None and dialog.isVisible()
@@ -39,7 +39,7 @@ def test_new_from_photos_opens_the_guessed_project(small_sample, runner, tmp_pat
         assert window.tool == "camera"  # the reference head's outline shown
         assert str(cameras_json) in window.state.recent()
         assert json.loads(cameras_json.read_text())["views"][0]["mask"] == "front_mask.png"
-        assert wait_until(lambda: window.session.is_ready and not window.session.busy, 120)
+        wait_for_engine(window)
     finally:
         close_window(window)
 
