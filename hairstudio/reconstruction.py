@@ -21,6 +21,7 @@ import numpy as np
 from hairstudio import __version__
 from hairstudio.core.errors import InputError, warn_input
 from hairstudio.core.pipeline import StageEvent
+from hairstudio.core.precompile import start_background_compile
 from hairstudio.eval.consistency import mask_consistency
 from hairstudio.eval.masks import STRAND_WIDTH_PX, mask_iou, visible_hair_mask
 from hairstudio.render import rasterize_mesh
@@ -474,6 +475,8 @@ def reconstruct(cameras_json, out_dir, preset: str = "full", strands: int | None
     ``scalp_path`` and ``body_path`` are a user's own meshes (see :func:`load_inputs`).
     """
     started = time.perf_counter()
+    # On a first run the kernels compile in a second process while this one works.
+    start_background_compile()
     capture, head = load_inputs(cameras_json, head_path, scalp_path, body_path)
     strokes = load_strokes(cameras_json, capture, strokes_path)
     overrides = strands_method_overrides(strands_method)

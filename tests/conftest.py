@@ -12,6 +12,8 @@ import pytest
 
 os.environ["HAIRSTUDIO_CACHE"] = tempfile.mkdtemp(prefix="hairstudio-test-cache-")
 os.environ["HAIRSTUDIO_DATABASE_COUNT"] = "40"
+# No background compile beside the tests (tests/core/test_precompile.py runs one).
+os.environ["HAIRSTUDIO_PRECOMPILE"] = "0"
 
 from hairstudio.cli import main
 from hairstudio.resources import make_sample, sample_dir

@@ -36,6 +36,7 @@ from typing import Any, Callable
 
 from hairstudio.core.errors import Cancelled, InputError
 from hairstudio.core.pipeline import Pipeline, ResultCache
+from hairstudio.core.precompile import start_background_compile
 
 #: Run ids are unique in the process, so several sessions may share one engine.
 _RUN_IDS = itertools.count(1)
@@ -240,6 +241,8 @@ def _process_main(connection, cancel_upto) -> None:
     except (AttributeError, OSError):
         pass
     limit_memory(worker_memory_limit())
+    # A first run's kernels compile beside the worker (at most one such process per cache).
+    start_background_compile()
     worker = Worker(connection.send, lambda run_id: cancel_upto.value >= run_id)
     while True:
         try:

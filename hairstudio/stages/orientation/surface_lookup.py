@@ -127,7 +127,7 @@ def texel_size(mesh, texture_size: int) -> float:
     return float(np.sqrt(mesh.face_areas().sum() / max(uv_area, 1e-30)))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def locate(qx, qy, qz, face, origin, to_bary, texel_origin, to_texel, adjacency):
     """Texel coordinates of a 3D point by walking from ``face``; (-1, -1, -1) when off G."""
     for _ in range(MAX_WALK):

@@ -12,42 +12,27 @@ import math
 from numba import njit, prange
 
 
-@njit(cache=True, inline="always")
-def _trilinear(values, origin, spacing, x, y, z, channel):
-    """Trilinear sample of values[..., channel] of a vector volume; 0 outside."""
+@njit(cache=True)
+def _cell(values, origin, spacing, x, y, z):
+    """The grid cell of a point: its lower corner's indices and the point's fractions in it
+    (i, j, k, tx, ty, tz); i is -1 when the cell is not wholly on the grid."""
     fx = (x - origin[0]) / spacing
     fy = (y - origin[1]) / spacing
     fz = (z - origin[2]) / spacing
     i0 = int(math.floor(fx))
     j0 = int(math.floor(fy))
     k0 = int(math.floor(fz))
-    nx, ny, nz = values.shape[0], values.shape[1], values.shape[2]
-    if i0 < 0 or j0 < 0 or k0 < 0 or i0 + 1 >= nx or j0 + 1 >= ny or k0 + 1 >= nz:
-        return 0.0
-    tx, ty, tz = fx - i0, fy - j0, fz - k0
-    total = 0.0
-    for di in range(2):
-        wx = tx if di else 1.0 - tx
-        for dj in range(2):
-            wy = ty if dj else 1.0 - ty
-            for dk in range(2):
-                wz = tz if dk else 1.0 - tz
-                total += wx * wy * wz * values[i0 + di, j0 + dj, k0 + dk, channel]
-    return total
+    if (i0 < 0 or j0 < 0 or k0 < 0 or i0 + 1 >= values.shape[0] or j0 + 1 >= values.shape[1]
+            or k0 + 1 >= values.shape[2]):
+        return -1, 0, 0, 0.0, 0.0, 0.0
+    return i0, j0, k0, fx - i0, fy - j0, fz - k0
 
 
 @njit(cache=True)
 def _scalar(values, origin, spacing, x, y, z, fill):
-    fx = (x - origin[0]) / spacing
-    fy = (y - origin[1]) / spacing
-    fz = (z - origin[2]) / spacing
-    i0 = int(math.floor(fx))
-    j0 = int(math.floor(fy))
-    k0 = int(math.floor(fz))
-    nx, ny, nz = values.shape[0], values.shape[1], values.shape[2]
-    if i0 < 0 or j0 < 0 or k0 < 0 or i0 + 1 >= nx or j0 + 1 >= ny or k0 + 1 >= nz:
+    i0, j0, k0, tx, ty, tz = _cell(values, origin, spacing, x, y, z)
+    if i0 < 0:
         return fill
-    tx, ty, tz = fx - i0, fy - j0, fz - k0
     c00 = values[i0, j0, k0] * (1 - tx) + values[i0 + 1, j0, k0] * tx
     c10 = values[i0, j0 + 1, k0] * (1 - tx) + values[i0 + 1, j0 + 1, k0] * tx
     c01 = values[i0, j0, k0 + 1] * (1 - tx) + values[i0 + 1, j0, k0 + 1] * tx
@@ -104,13 +89,9 @@ def trace_strands(roots, root_normals, direction, occupancy, field_origin, field
         out_points[s, 0, 2] = pz
         count = 1
         for i in range(max_steps):
-            dx = _trilinear(direction, field_origin, field_spacing, px, py, pz, 0)
-            dy = _trilinear(direction, field_origin, field_spacing, px, py, pz, 1)
-            dz = _trilinear(direction, field_origin, field_spacing, px, py, pz, 2)
-            norm = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if norm < 1e-6:
+            dx, dy, dz = _unit_direction(direction, field_origin, field_spacing, px, py, pz)
+            if dx == 0.0 and dy == 0.0 and dz == 0.0:
                 break
-            dx, dy, dz = dx / norm, dy / norm, dz / norm
             # Near the root the scalp's normal leads: the strand leaves the scalp first.
             # Further on, stiffness keeps a strand from following every wrinkle of the field.
             weight = 1.0 if i < 2 else stiffness
@@ -162,19 +143,32 @@ def trace_strands(roots, root_normals, direction, occupancy, field_origin, field
         out_counts[s] = count
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _unit_direction(direction, origin, spacing, x, y, z):
-    """The interpolated field at a point, normalised; (0, 0, 0) where it vanishes."""
-    dx = _trilinear(direction, origin, spacing, x, y, z, 0)
-    dy = _trilinear(direction, origin, spacing, x, y, z, 1)
-    dz = _trilinear(direction, origin, spacing, x, y, z, 2)
+    """The trilinearly interpolated field at a point, normalised; (0, 0, 0) where it
+    vanishes or outside the volume."""
+    i0, j0, k0, tx, ty, tz = _cell(direction, origin, spacing, x, y, z)
+    if i0 < 0:
+        return 0.0, 0.0, 0.0
+    dx = 0.0
+    dy = 0.0
+    dz = 0.0
+    for di in range(2):
+        wx = tx if di else 1.0 - tx
+        for dj in range(2):
+            wy = ty if dj else 1.0 - ty
+            for dk in range(2):
+                weight = wx * wy * (tz if dk else 1.0 - tz)
+                dx += weight * direction[i0 + di, j0 + dj, k0 + dk, 0]
+                dy += weight * direction[i0 + di, j0 + dj, k0 + dk, 1]
+                dz += weight * direction[i0 + di, j0 + dj, k0 + dk, 2]
     norm = math.sqrt(dx * dx + dy * dy + dz * dz)
     if norm < 1e-6:
         return 0.0, 0.0, 0.0
     return dx / norm, dy / norm, dz / norm
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _integrator_step(direction, origin, spacing, px, py, pz, step, order):
     """One step of dp/ds = D(p) (D the normalised field): its displacement over ``step``.
 
@@ -197,7 +191,7 @@ def _integrator_step(direction, origin, spacing, px, py, pz, step, order):
             sixth * (k1z + 2.0 * k2z + 2.0 * k3z + k4z))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _slide_off(dx, dy, dz, gx, gy, gz):
     """(dx, dy, dz) less its component against the unit gradient g (if any), and its length."""
     against = -(dx * gx + dy * gy + dz * gz)

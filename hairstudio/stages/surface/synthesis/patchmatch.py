@@ -104,7 +104,7 @@ def patch_cost(images, frame_maps, valid, sizes, i, gu, gv, angle, scale, pixel_
     return total / total_weight
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def propagated_pixel(frame_maps, sizes, i, gu, gv, angle, scale, dx, dy, dn):
     """Pixel of a point at frame offset (dx, dy, dn) metres from the patch centre at ``g``.
 
@@ -125,7 +125,7 @@ def propagated_pixel(frame_maps, sizes, i, gu, gv, angle, scale, dx, dy, dn):
     return gu + f[0] * x + f[2] * y + f[4] * dn, gv + f[1] * x + f[3] * y + f[5] * dn
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def frame_offset(point, vertices, frames, k):
     """Offset of ``point`` (3,) from vertex k in k's frame: (dx, dy, dn), metres."""
     ex = point[0] - vertices[k, 0]

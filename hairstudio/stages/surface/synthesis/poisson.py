@@ -88,45 +88,61 @@ def texel_neighbours(valid: np.ndarray, positions: np.ndarray, max_distance: flo
 
 BLOCKS = 64  # parallel blocks of the fused kernels' reductions
 
+# Each parallel kernel below runs a serial helper per block: numba compiles a small prange
+# body several times faster than a large one (the first run's compile), at the same speed.
+# The helpers allocate nothing (an array made in a kernel costs seconds of compiling) and
+# sum into their block's row of ``partial``, padded to a cache line so that two threads
+# never write the same line.
+_ROW = 8  # float64 per cache line
+
+
+@numba.njit(cache=True)
+def _apply_rows(neighbours, screening, x, out, start, stop, block_dots):
+    for t in range(start, stop):
+        for ch in range(x.shape[1]):
+            value = screening * x[t, ch]
+            for slot in range(4):
+                n = neighbours[t, slot]
+                if n >= 0:
+                    value += x[t, ch] - x[n, ch]
+            out[t, ch] = value
+            block_dots[ch] += x[t, ch] * value
+
 
 @numba.njit(cache=True, parallel=True)
 def _apply(neighbours, screening, x, out, dots):
     """out = (screening I + L) x; dots[c] = sum_t x[t, c] out[t, c]."""
     rows, columns = x.shape
-    partial = np.zeros((BLOCKS, columns))
+    partial = np.zeros((BLOCKS, (columns + _ROW - 1) // _ROW * _ROW))
     for block in numba.prange(BLOCKS):
-        # Sum in a local array: writing ``partial`` in the loop would share cache lines.
-        total = np.zeros(columns)
-        for t in range(block * rows // BLOCKS, (block + 1) * rows // BLOCKS):
-            for ch in range(columns):
-                value = screening * x[t, ch]
-                for slot in range(4):
-                    n = neighbours[t, slot]
-                    if n >= 0:
-                        value += x[t, ch] - x[n, ch]
-                out[t, ch] = value
-                total[ch] += x[t, ch] * value
-        partial[block] = total
+        _apply_rows(neighbours, screening, x, out, block * rows // BLOCKS,
+                    (block + 1) * rows // BLOCKS, partial[block])
     for ch in range(columns):
         dots[ch] = partial[:, ch].sum()
+
+
+@numba.njit(cache=True)
+def _step_rows(x, direction, residual, product, alpha, inverse_diagonal, z, start, stop,
+               block_dots):
+    columns = x.shape[1]
+    for t in range(start, stop):
+        for ch in range(columns):
+            x[t, ch] += alpha[ch] * direction[t, ch]
+            r = residual[t, ch] - alpha[ch] * product[t, ch]
+            residual[t, ch] = r
+            z[t, ch] = inverse_diagonal[t] * r
+            block_dots[ch] += r * z[t, ch]
+            block_dots[columns + ch] += r * r
 
 
 @numba.njit(cache=True, parallel=True)
 def _step(x, direction, residual, product, alpha, inverse_diagonal, z, rz, rr):
     """x += alpha d; r -= alpha A d; z = M^-1 r; rz = r.z and rr = r.r per column."""
     rows, columns = x.shape
-    partial = np.zeros((BLOCKS, 2 * columns))
+    partial = np.zeros((BLOCKS, (2 * columns + _ROW - 1) // _ROW * _ROW))
     for block in numba.prange(BLOCKS):
-        total = np.zeros(2 * columns)
-        for t in range(block * rows // BLOCKS, (block + 1) * rows // BLOCKS):
-            for ch in range(columns):
-                x[t, ch] += alpha[ch] * direction[t, ch]
-                r = residual[t, ch] - alpha[ch] * product[t, ch]
-                residual[t, ch] = r
-                z[t, ch] = inverse_diagonal[t] * r
-                total[ch] += r * z[t, ch]
-                total[columns + ch] += r * r
-        partial[block] = total
+        _step_rows(x, direction, residual, product, alpha, inverse_diagonal, z,
+                   block * rows // BLOCKS, (block + 1) * rows // BLOCKS, partial[block])
     for ch in range(columns):
         rz[ch] = partial[:, ch].sum()
         rr[ch] = partial[:, columns + ch].sum()
