@@ -128,10 +128,14 @@ def build_procedural(count: int, progress: bool = True, workers: int | None = No
                 grown.append(_grow_models(chunk))
                 bar.update(len(chunk))
             return [model for chunk in grown for model in chunk]
+        # The first chunk grows here, before any worker starts: it compiles the generator's
+        # kernels once (about 4 s), and the workers load them from numba's cache instead of
+        # each compiling them (a first run after the install).
+        grown = [_grow_models(chunks[0])]
+        bar.update(len(chunks[0]))
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(workers, mp_context=context) as pool:
-            grown = []
-            for chunk, models in zip(chunks, pool.map(_grow_models, chunks)):
+            for chunk, models in zip(chunks[1:], pool.map(_grow_models, chunks[1:])):
                 grown.append(models)
                 bar.update(len(chunk))
         return [model for chunk in grown for model in chunk]
