@@ -278,11 +278,11 @@ def _add_database_command(commands) -> None:
         "database", help="the hair database retrieval searches (build, list, import, show)",
         description="The hair database, cached in $HAIRSTUDIO_CACHE (default "
                     "$XDG_CACHE_HOME/hairstudio or ~/.cache/hairstudio); "
-                    "$HAIRSTUDIO_DATABASE_COUNT sets its number of procedural models (160).")
+                    "$HAIRSTUDIO_DATABASE_COUNT sets its number of procedural models (300).")
     actions = database.add_subparsers(dest="database_command", required=True)
     build = actions.add_parser("build", help="grow the procedural models now and cache them")
     build.add_argument("--count", type=int, default=None,
-                       help="procedural models (default $HAIRSTUDIO_DATABASE_COUNT or 160)")
+                       help="procedural models (default $HAIRSTUDIO_DATABASE_COUNT or 300)")
     build.set_defaults(func=_cmd_database_build)
     listing = actions.add_parser("list", help="one line per model: id, strands, description")
     listing.set_defaults(func=_cmd_database_list)

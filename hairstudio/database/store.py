@@ -115,7 +115,7 @@ def build_procedural(count: int, progress: bool = True, workers: int | None = No
 
     entries = database_styles(count)
     workers = build_workers() if workers is None else max(1, int(workers))
-    if multiprocessing.current_process().daemon:
+    if _is_daemon():
         workers = 1  # a daemonic process (a dask worker's) may not start processes of its own
     # Chunks of a few models: a worker's head loads once per chunk (0.3 s from the cache).
     chunks = [entries[i:i + 8] for i in range(0, len(entries), 8)]
@@ -141,6 +141,32 @@ def build_procedural(count: int, progress: bool = True, workers: int | None = No
         return [model for chunk in grown for model in chunk]
     finally:
         bar.close()
+
+
+def _is_daemon() -> bool:
+    import multiprocessing
+
+    return bool(multiprocessing.current_process().daemon)
+
+
+def _build_in_child(folder: Path, count: int, progress: bool) -> bool:
+    """Grow and cache the procedural database in a plain child process; True if it did.
+
+    A daemonic process (the window's engine, a dask worker) may not start the worker
+    processes of :func:`build_procedural`, so it would grow all the models on one core; a
+    child started with :mod:`subprocess` may, and writes the same archive.
+    """
+    import subprocess
+
+    code = ("import sys; from hairstudio.database.store import HairDatabase; "
+            "HairDatabase.build(sys.argv[1], int(sys.argv[2]), sys.argv[3] == '1', "
+            "include_imported=False)")
+    try:
+        done = subprocess.run([sys.executable, "-c", code, str(folder), str(count), "1" if progress else "0"],
+                              stdin=subprocess.DEVNULL)
+    except OSError:
+        return False
+    return done.returncode == 0
 
 
 def _procedural_header(count: int) -> dict:
@@ -297,7 +323,8 @@ class HairDatabase:
         if count < 1:
             raise InputError(None, f"a hair database needs at least one model, not {count}")
         path = procedural_path(folder, count)
-        archive.write_archive(path, build_procedural(count, progress), _procedural_header(count))
+        if not (_is_daemon() and build_workers() > 1 and _build_in_child(folder, count, progress)):
+            archive.write_archive(path, build_procedural(count, progress), _procedural_header(count))
         # Read back, so a fresh build and a cached one are the same numbers.
         models = _read_procedural(path, count)
         if include_imported:

@@ -136,6 +136,24 @@ def test_builds_in_two_folders_are_identical(built, tmp_path):
         assert np.array_equal(first.packed_occupancy.origin, second.packed_occupancy.origin)
 
 
+def test_a_daemonic_process_builds_in_a_child_with_workers(built, tmp_path, monkeypatch):
+    """The window's engine and dask workers are daemonic: no worker processes of their own,
+    so a plain child process builds (with its workers) and this one reads its archive."""
+    folder, database = built
+    monkeypatch.setattr(store, "_is_daemon", lambda: True)
+    monkeypatch.setattr(store, "build_workers", lambda: 2)
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("built in this process")
+
+    monkeypatch.setattr(store, "build_procedural", no_build)
+    again = HairDatabase.build(tmp_path, count=3, progress=False)
+    assert (tmp_path / "database" / "procedural-3.npz").is_file()
+    for first, second in zip(database.models[:3], again.models):
+        assert np.array_equal(first.strands.points, second.strands.points)
+        assert np.array_equal(first.packed_occupancy.bits, second.packed_occupancy.bits)
+
+
 def test_second_load_reads_the_cache(built, monkeypatch):
     folder, database = built
 
