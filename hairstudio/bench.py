@@ -5,8 +5,10 @@ Each stage's peak is the largest resident set size (RSS) of the process sampled 
 ``pause`` is the longest time between two progress reports of a stage: a cancel waits at
 most that long. ``cpu`` is the process's CPU time (all threads) during the stage: on a busy
 machine, ``cpu`` over the core count is what the stage would take with the cores to
-itself. ``--texture-sizes`` also times the texture synthesis alone at other texture sizes
-(the ``full`` preset otherwise).
+itself. A node that runs beside the others on a worker thread (``photo_orientation``)
+shows its own seconds only; the stages it ran beside carry its CPU time.
+``--texture-sizes`` also times the texture synthesis alone at other texture sizes (the
+``full`` preset otherwise).
 """
 
 from __future__ import annotations
@@ -17,7 +19,10 @@ import time
 from pathlib import Path
 
 from hairstudio.resources import sample_cameras
-from hairstudio.stages.graph import STAGE_ORDER
+from hairstudio.stages.graph import GRAPH, STAGE_ORDER
+
+#: Nodes that run on a worker thread beside the others: their seconds are not in the total.
+BACKGROUND_NODES = tuple(name for name, (stage, _) in GRAPH.items() if stage.background)
 
 
 class RssSampler:
@@ -109,16 +114,19 @@ def format_table(runs: dict) -> str:
     lines = [header, rule]
     for stage in ("load",) + STAGE_ORDER + ("export", "total"):
         cells = []
+        beside = stage in BACKGROUND_NODES
         for preset in presets:
             seconds = runs[preset]["seconds"].get(stage)
-            peak = runs[preset]["peak"].get(stage)
-            pause = runs[preset].get("pause", {}).get(stage)
-            cpu = runs[preset].get("cpu", {}).get(stage)
+            # A background node's CPU, memory and pauses are the other stages' too.
+            peak = None if beside else runs[preset]["peak"].get(stage)
+            pause = None if beside else runs[preset].get("pause", {}).get(stage)
+            cpu = None if beside else runs[preset].get("cpu", {}).get(stage)
             cells.append(f"{seconds:.2f}" if seconds is not None else "")
             cells.append(f"{cpu:.1f}" if cpu is not None else "")
             cells.append(f"{peak / 2**20:.0f}" if peak is not None else "")
             cells.append(f"{pause:.2f}" if pause is not None else "")
-        lines.append(f"| {stage} | " + " | ".join(cells) + " |")
+        label = f"{stage} (beside the others)" if beside else stage
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from hairstudio import __version__
 from hairstudio.core.errors import InputError, warn_input
+from hairstudio.core.parallel import each_view_in_parallel
 from hairstudio.core.pipeline import StageEvent
 from hairstudio.core.precompile import start_background_compile
 from hairstudio.eval.consistency import mask_consistency
@@ -133,32 +134,6 @@ class Reconstruction:
         """(M, 3) uint8 sRGB colour of every final strand vertex, or None."""
         colored = self.results.get(COLOR_NODE)
         return None if colored is None else colored.colors
-
-
-def each_view_in_parallel(draw: Callable, names: list) -> list:
-    """``[draw(name) for name in names]``, several views at a time.
-
-    The numba threads are shared out: with 2 of them, two views are drawn at once with one
-    numba thread each instead of one view with two. Each view's work is then one thread's
-    from start to end, so its serial parts (projecting, binning, numpy and OpenCV steps,
-    PNG encoding) overlap the other view's, and no kernel's threads wait for each other at
-    the end of a parallel loop while another thread (``write_outputs``' file writer, other
-    work on the machine) holds a core. With one numba thread (a batch worker) the views go
-    one after another on this thread.
-    """
-    import numba
-
-    threads = numba.get_num_threads()
-    workers = max(1, min(len(names), threads))
-    if workers == 1:
-        return [draw(name) for name in names]
-
-    def draw_alone(name):
-        numba.set_num_threads(max(1, threads // workers))  # this thread's own setting
-        return draw(name)
-
-    with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="hairstudio-view") as pool:
-        return list(pool.map(draw_alone, names))
 
 
 #: ``--body`` value for no body at all: the head alone.

@@ -9,7 +9,10 @@ to an old value finds the old result in the cache.
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import TimeoutError as FuturesTimeout
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Mapping
@@ -210,38 +213,129 @@ class Pipeline:
         A generator of :class:`StageEvent`; it returns the dict of results by node name.
         ``should_stop`` is polled at every yield of every stage; when it returns true the run
         raises :class:`Cancelled` there, and the cache holds only finished results.
+
+        A node whose stage is :attr:`~hairstudio.core.stage.Stage.background` starts on a
+        worker thread when the run reaches it and goes on there while the next nodes run;
+        its events come when a node that needs it, or the end of the run, waits for it (its
+        ``seconds`` are its own work's). A cancel or an error stops the worker at its next
+        yield before the run ends.
         """
         names = self.upstream(target) if target else self.order()
         keys = self.keys()
         results: dict[str, Any] = {}
-        for name in names:
-            node = self.nodes[name]
-            key = keys[name]
-            if key in self.cache:
-                results[name] = self.cache.get(key)
-                yield StageEvent(name, Progress(1.0, "cached"), cached=True, seconds=0.0)
-                continue
-            inputs = {inp: (self.sources[dep].value if dep in self.sources else results[dep])
-                      for inp, dep in node.bindings.items()}
-            started = time.perf_counter()
-            generator = node.stage.run(inputs, node.params)
-            try:
-                while True:
-                    progress = next(generator)
-                    if should_stop is not None and should_stop():
-                        generator.close()
-                        raise Cancelled(f"{name} cancelled")
-                    yield StageEvent(name, progress)
-            except StopIteration as finished:
-                result = finished.value
-            self.cache.put(key, result)
-            results[name] = result
-            yield StageEvent(name, Progress(1.0, "done"), seconds=time.perf_counter() - started)
+        background = _BackgroundNodes(should_stop)
+        try:
+            for name in names:
+                node = self.nodes[name]
+                key = keys[name]
+                if key in self.cache:
+                    results[name] = self.cache.get(key)
+                    yield StageEvent(name, Progress(1.0, "cached"), cached=True, seconds=0.0)
+                    continue
+                for dep in node.bindings.values():
+                    if dep in background:
+                        yield from self._finish_background(background, dep, keys, results)
+                inputs = {inp: (self.sources[dep].value if dep in self.sources else results[dep])
+                          for inp, dep in node.bindings.items()}
+                if node.stage.background:
+                    background.start(name, node.stage.run(inputs, node.params))
+                    continue
+                started = time.perf_counter()
+                generator = node.stage.run(inputs, node.params)
+                try:
+                    while True:
+                        progress = next(generator)
+                        if should_stop is not None and should_stop():
+                            generator.close()
+                            raise Cancelled(f"{name} cancelled")
+                        yield StageEvent(name, progress)
+                except StopIteration as finished:
+                    result = finished.value
+                self.cache.put(key, result)
+                results[name] = result
+                yield StageEvent(name, Progress(1.0, "done"), seconds=time.perf_counter() - started)
+            for name in background.pending():
+                yield from self._finish_background(background, name, keys, results)
+        finally:
+            background.stop()
         return results
+
+    def _finish_background(self, background: "_BackgroundNodes", name: str, keys: dict,
+                           results: dict) -> Iterator[StageEvent]:
+        """Wait for a background node (its events), then cache and keep its result."""
+        result, seconds = yield from background.wait(name)
+        self.cache.put(keys[name], result)
+        results[name] = result
+        yield StageEvent(name, Progress(1.0, "done"), seconds=seconds)
 
     def compute(self, target: str | None = None) -> dict[str, Any]:
         """Run to completion without reporting; returns the results by node name."""
         return drain(self.run(target))
+
+
+class _BackgroundNodes:
+    """The background nodes of one run, each on its own worker thread.
+
+    A worker runs its stage's generator to the end, keeping only the last progress; it
+    stops at the next yield once the run is cancelled (``should_stop``) or has ended
+    (:meth:`stop`). It runs its numba kernels on one thread: the run's other nodes keep
+    theirs.
+    """
+
+    POLL_SECONDS = 0.05
+
+    def __init__(self, should_stop: Callable[[], bool] | None):
+        self.should_stop = should_stop
+        self.stopping = threading.Event()
+        self.futures: dict[str, Future] = {}
+        self.executor: ThreadPoolExecutor | None = None
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.futures
+
+    def pending(self) -> list[str]:
+        return list(self.futures)
+
+    def start(self, name: str, generator) -> None:
+        if self.executor is None:
+            self.executor = ThreadPoolExecutor(max_workers=4, thread_name_prefix="hairstudio-node")
+        self.futures[name] = self.executor.submit(self._work, name, generator)
+
+    def _work(self, name: str, generator):
+        import numba
+
+        numba.set_num_threads(1)  # this thread's own setting
+        started = time.perf_counter()
+        try:
+            while True:
+                next(generator)
+                if self.stopping.is_set() or (self.should_stop is not None and self.should_stop()):
+                    generator.close()
+                    raise Cancelled(f"{name} cancelled")
+        except StopIteration as finished:
+            return finished.value, time.perf_counter() - started
+
+    def wait(self, name: str):
+        """A generator of progress events while ``name`` runs on; returns its result and
+        seconds (the worker's error is raised here)."""
+        future = self.futures[name]
+        while True:
+            try:
+                result = future.result(timeout=self.POLL_SECONDS)
+                break
+            except FuturesTimeout:
+                if self.should_stop is not None and self.should_stop():
+                    self.stopping.set()
+                    raise Cancelled(f"{name} cancelled") from None
+                yield StageEvent(name, Progress(0.5, "running beside the other stages"))
+        del self.futures[name]
+        return result
+
+    def stop(self) -> None:
+        """Stop the workers at their next yield and wait for them."""
+        self.stopping.set()
+        if self.executor is not None:
+            self.executor.shutdown(wait=True)
 
 
 def drain(events: Iterator[StageEvent]) -> Mapping[str, Any]:

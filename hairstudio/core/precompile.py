@@ -43,19 +43,28 @@ _LAYOUT_DIMS = {"C": lambda n: ", ".join([":"] * (n - 1) + ["::1"]),
                 "A": lambda n: ", ".join([":"] * n)}
 
 
-def type_spec(numba_type) -> str | None:
-    """A numba argument type as numba's signature-string syntax (``float64[:, ::1]``).
+#: Prefix of a read-only array's spec (numba's syntax has none; e.g. a head depth shared
+#: by the stages, :func:`hairstudio.stages.inputs.projection.occluder_depth`).
+READONLY = "readonly "
 
-    Returns None for a type that syntax cannot express (a read-only array, a literal, a
+
+def type_spec(numba_type) -> str | None:
+    """A numba argument type as numba's signature-string syntax (``float64[:, ::1]``),
+    a read-only array's with :data:`READONLY` before it.
+
+    Returns None for a type that syntax cannot express (an unaligned array, a literal, a
     tuple): such a signature is left to the pipeline to compile.
     """
     from numba.core import types
 
     if isinstance(numba_type, types.Array):
-        if not numba_type.mutable or not numba_type.aligned or numba_type.layout not in _LAYOUT_DIMS:
+        if not numba_type.aligned or numba_type.layout not in _LAYOUT_DIMS:
             return None
         dtype = type_spec(numba_type.dtype)
-        return None if dtype is None else f"{dtype}[{_LAYOUT_DIMS[numba_type.layout](numba_type.ndim)}]"
+        if dtype is None:
+            return None
+        prefix = "" if numba_type.mutable else READONLY
+        return f"{prefix}{dtype}[{_LAYOUT_DIMS[numba_type.layout](numba_type.ndim)}]"
     if isinstance(numba_type, types.Boolean):
         return "boolean"
     if isinstance(numba_type, (types.Integer, types.Float)) and not isinstance(numba_type, types.Literal):
@@ -72,11 +81,27 @@ def signature_spec(argument_types) -> str | None:
 
 
 def parse_signature(spec: str) -> tuple:
-    """The argument types of a ``(spec, ...)`` string (numba's own parser)."""
+    """The argument types of a ``(spec, ...)`` string (numba's own parser, and
+    :data:`READONLY` for read-only arrays)."""
     from numba.core import sigutils
 
-    arguments, _ = sigutils.normalize_signature(spec)
-    return tuple(arguments)
+    readonly = [part.strip().startswith(READONLY) for part in _top_level_parts(spec.strip()[1:-1])]
+    arguments, _ = sigutils.normalize_signature(spec.replace(READONLY, ""))
+    return tuple(argument.copy(readonly=True) if flag else argument
+                 for argument, flag in zip(arguments, readonly))
+
+
+def _top_level_parts(text: str) -> list[str]:
+    """``text`` split at the commas outside brackets (empty parts dropped)."""
+    parts, depth, start = [], 0, 0
+    for index, char in enumerate(text):
+        depth += char == "["
+        depth -= char == "]"
+        if char == "," and depth == 0:
+            parts.append(text[start:index])
+            start = index + 1
+    parts.append(text[start:])
+    return [part for part in parts if part.strip()]
 
 
 def read_signatures(path: Path | None = None) -> list[tuple[str, list[str]]]:

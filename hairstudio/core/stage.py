@@ -50,6 +50,12 @@ class Stage:
     version: ClassVar[int]
     inputs: ClassVar[tuple[str, ...]] = ()
     Params: ClassVar[type]
+    #: True: the pipeline may run it on a worker thread, beside the nodes after it in the
+    #: order, until a node that needs its result (or the run's end) waits for it. For
+    #: stages whose inputs are ready early (the photos, the masks) and that mostly run
+    #: outside the GIL (OpenCV, numba): their work then fills the core that the serial
+    #: parts of the other stages leave idle.
+    background: ClassVar[bool] = False
 
     def run(self, inputs: Mapping[str, Any], params) -> StageRun:
         """Compute the result from ``inputs`` (by input name) and ``params``.

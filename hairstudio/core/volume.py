@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit, prange
 from scipy import ndimage
 
 
@@ -75,10 +76,19 @@ class Volume:
         Returns
         -------
         (N,) or (N, C) float64
+            Trilinear (``order`` 1) within the grid, ``fill`` outside it (as
+            :func:`scipy.ndimage.map_coordinates` with ``mode="constant"``).
         """
-        coords = self.to_index(points).T
         # map_coordinates works on the stored dtype: no copy of the (large) volume per call.
         values = self.values if self.values.dtype.kind == "f" else self.values.astype(np.float32)
+        if order == 1 and values.flags.c_contiguous:
+            # The strands' and the shapes' hot path (hundreds of thousands of points, many
+            # times a run): one parallel pass instead of map_coordinates per channel.
+            points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+            grid = values if values.ndim == 4 else values[..., None]
+            out = _trilinear(grid, points, self.origin, self.spacing, float(fill))
+            return out[:, 0] if values.ndim == 3 else out
+        coords = self.to_index(points).T
         output = np.float64
         if values.ndim == 3:
             return ndimage.map_coordinates(values, coords, order=order, mode="constant",
@@ -112,3 +122,32 @@ class Volume:
         away = points - np.asarray(centre, dtype=np.float64)
         away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-12)
         return np.where(length > 0.1, gradient / np.maximum(length, 1e-12), away)
+
+
+@njit(cache=True, parallel=True)
+def _trilinear(values, points, origin, spacing, fill):
+    """(N, C) trilinear samples of (NX, NY, NZ, C) ``values`` at (N, 3) world points;
+    ``fill`` where a point lies outside the voxel centres' box."""
+    nx, ny, nz, channels = values.shape
+    out = np.empty((points.shape[0], channels))
+    for i in prange(points.shape[0]):
+        x = (points[i, 0] - origin[0]) / spacing
+        y = (points[i, 1] - origin[1]) / spacing
+        z = (points[i, 2] - origin[2]) / spacing
+        if not (0.0 <= x <= nx - 1 and 0.0 <= y <= ny - 1 and 0.0 <= z <= nz - 1):
+            for c in range(channels):
+                out[i, c] = fill
+            continue
+        # The cell's lower corner; on the last voxel centre, the cell below it.
+        x0 = min(int(np.floor(x)), max(nx - 2, 0))
+        y0 = min(int(np.floor(y)), max(ny - 2, 0))
+        z0 = min(int(np.floor(z)), max(nz - 2, 0))
+        tx, ty, tz = x - x0, y - y0, z - z0
+        x1, y1, z1 = min(x0 + 1, nx - 1), min(y0 + 1, ny - 1), min(z0 + 1, nz - 1)
+        for c in range(channels):
+            low = ((1.0 - ty) * ((1.0 - tx) * values[x0, y0, z0, c] + tx * values[x1, y0, z0, c])
+                   + ty * ((1.0 - tx) * values[x0, y1, z0, c] + tx * values[x1, y1, z0, c]))
+            high = ((1.0 - ty) * ((1.0 - tx) * values[x0, y0, z1, c] + tx * values[x1, y0, z1, c])
+                    + ty * ((1.0 - tx) * values[x0, y1, z1, c] + tx * values[x1, y1, z1, c]))
+            out[i, c] = (1.0 - tz) * low + tz * high
+    return out

@@ -57,6 +57,69 @@ def signed_distance(mesh: TriangleMesh, points, bound: float = np.inf):
     return distance, closest
 
 
+class MeshDistance:
+    """Exact signed distance to one closed mesh, its search tree built once.
+
+    :func:`signed_distance` rebuilds libigl's tree and pseudonormals on every call (about
+    0.1 s for the reference head, however few the points); a head queried a few hundred
+    points at a time, round after round, keeps one of these instead. The sign is libigl's
+    own pseudonormal test (``igl::pseudonormal_test``): the closest point's barycentric
+    coordinates say whether it lies inside a face, on an edge or at a vertex, and the
+    face's normal, the edge's (the mean of its faces') or the vertex's angle-weighted one
+    decides the side.
+
+    Parameters
+    ----------
+    mesh : TriangleMesh
+        Closed, faces counter-clockwise seen from outside.
+    """
+
+    #: libigl's threshold on a barycentric coordinate for "on the edge or vertex".
+    _EPSILON = 1e-12
+
+    def __init__(self, mesh: TriangleMesh):
+        self.vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+        self.faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        self.tree = igl.AABB()
+        self.tree.init(self.vertices, self.faces)
+        self.face_normals = igl.per_face_normals(self.vertices, self.faces,
+                                                 np.array([1.0, 1.0, 1.0]) / np.sqrt(3.0))
+        self.vertex_normals = igl.per_vertex_normals(
+            self.vertices, self.faces, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE)
+        self.edge_normals, _, self.edge_map = igl.per_edge_normals(
+            self.vertices, self.faces, igl.PER_EDGE_NORMALS_WEIGHTING_TYPE_UNIFORM)
+
+    def __call__(self, points, bound: float = np.inf):
+        """Signed distances and closest points, as :func:`signed_distance` gives them."""
+        points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        if len(points) == 0:
+            return np.empty(0), np.empty((0, 3))
+        squared, face, closest = self.tree.squared_distance(self.vertices, self.faces, points)
+        corners = self.vertices[self.faces[face]]
+        bary = igl.barycentric_coordinates(closest, np.ascontiguousarray(corners[:, 0]),
+                                           np.ascontiguousarray(corners[:, 1]),
+                                           np.ascontiguousarray(corners[:, 2]))
+        on_zero = bary <= self._EPSILON
+        kind = on_zero.sum(axis=1)
+        normals = self.face_normals[face]
+        # On an edge: the edge opposite the first zero coordinate.
+        edge = np.flatnonzero(kind == 1)
+        if len(edge):
+            corner = np.argmax(on_zero[edge], axis=1)
+            normals[edge] = self.edge_normals[self.edge_map[len(self.faces) * corner + face[edge]]]
+        # At a vertex: the first corner whose coordinate is not zero.
+        vertex = np.flatnonzero(kind == 2)
+        if len(vertex):
+            corner = np.argmax(~on_zero[vertex], axis=1)
+            normals[vertex] = self.vertex_normals[self.faces[face[vertex], corner]]
+        side = np.where(((points - closest) * normals).sum(axis=1) >= 0, 1.0, -1.0)
+        distance = side * np.sqrt(squared)
+        far = ~(np.abs(distance) <= bound)
+        distance[far] = np.nan
+        closest[far] = np.nan
+        return distance, closest
+
+
 def _cells_meeting_surface(mesh: TriangleMesh, volume: Volume,
                            pairs_per_chunk: int = 4_000_000) -> np.ndarray:
     """(NX, NY, NZ) bool: every voxel whose cell (cube) the surface may pass through.

@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import atexit
 import functools
 import os
+import weakref
+from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -19,12 +23,31 @@ from hairstudio.head.scalp import scalp_face_mask
 #: Space kept around the head in signed-distance volumes, metres.
 SDF_MARGIN = 0.04
 
+#: Largest total size of the images :meth:`HeadModel.kept_view` keeps, bytes
+#: (16 views of 1,000 x 1,000 pixels).
+DEPTH_CACHE_BYTES = 64 * 2**20
+
+#: Above this many points, a bounded distance query uses libigl's own search (see
+#: :meth:`HeadModel.nearest_surface`).
+BOUNDED_SEARCH_POINTS = 20_000
+
 #: Largest distance a user's scalp vertex may lie off the head surface, metres.
 SCALP_TOLERANCE = 0.001
 
 #: Joins the disk cache's key of the reference's distance volumes; bump it when
 #: :mod:`hairstudio.head.distance` changes what it computes.
 DISTANCE_VERSION = 2
+
+
+#: Heads holding libigl search trees; they are dropped at exit, before nanobind's check for
+#: objects still alive (which would report the shared reference head's trees as leaks).
+_HEADS_WITH_TREES: "weakref.WeakSet[HeadModel]" = weakref.WeakSet()
+
+
+@atexit.register
+def _drop_trees() -> None:
+    for head in list(_HEADS_WITH_TREES):
+        head._distances.clear()
 
 
 @dataclass(eq=False)
@@ -57,6 +80,8 @@ class HeadModel:
     cranium_centre: np.ndarray | None = None
     body: TriangleMesh | None = None
     _volumes: dict = field(default_factory=dict, init=False, repr=False)
+    _distances: dict = field(default_factory=dict, init=False, repr=False)
+    _depths: OrderedDict = field(default_factory=OrderedDict, init=False, repr=False)
     _occluder: TriangleMesh | None = field(default=None, init=False, repr=False)
     _stored: bool = field(default=False, init=False, repr=False)
 
@@ -100,6 +125,33 @@ class HeadModel:
             self._occluder = TriangleMesh(np.vstack([self.mesh.vertices, self.body.vertices]),
                                           np.vstack([self.mesh.faces, self.body.faces + self.mesh.n_vertices]))
         return self._occluder
+
+    def __getstate__(self) -> dict:
+        # The search trees are libigl objects that do not pickle, and the depths are cheap
+        # to render again: a head sent to another process (the window's engine, a batch
+        # worker) leaves both behind.
+        state = dict(self.__dict__)
+        state["_distances"], state["_depths"] = {}, OrderedDict()
+        return state
+
+    def kept_view(self, key, make: Callable[[], np.ndarray]) -> np.ndarray:
+        """An image of the head kept for later callers: ``make()`` the first time a
+        ``key`` is asked, read-only, up to :data:`DEPTH_CACHE_BYTES` of the last ones kept.
+
+        For what many stages render of the head in the same views (its depth:
+        :func:`hairstudio.stages.inputs.projection.occluder_depth`); the renderer lives
+        above this layer, so the caller makes it.
+        """
+        image = self._depths.get(key)
+        if image is None:
+            image = make()
+            image.setflags(write=False)
+            self._depths[key] = image
+            while len(self._depths) > 1 and sum(d.nbytes for d in self._depths.values()) > DEPTH_CACHE_BYTES:
+                self._depths.popitem(last=False)
+        else:
+            self._depths.move_to_end(key)
+        return image
 
     @classmethod
     def load(cls, head_path, scalp_path=None, body_path=None) -> "HeadModel":
@@ -203,13 +255,30 @@ class HeadModel:
         closest : (N, 3) float64, metres
             The closest point on the surface that distance is to.
         """
-        result, closest = distance.signed_distance(self.mesh, points, bound)
+        # Many points with a bound, most of them far: libigl's bounded search stops early
+        # for those, which pays for building its tree anew.
+        fresh_tree = np.isfinite(bound) and len(points) > BOUNDED_SEARCH_POINTS
+
+        def query(part, mesh):
+            if fresh_tree:
+                return distance.signed_distance(mesh, points, bound)
+            return self._distance(part)(points, bound)
+
+        result, closest = query("head", self.mesh)
         if self.body is not None:
-            body, body_closest = distance.signed_distance(self.body, points, bound)
+            body, body_closest = query("body", self.body)
+        if self.body is not None:
             nearer = np.isnan(result) | (body < result)
             result = np.where(nearer, body, result)
             closest = np.where(nearer[:, None], body_closest, closest)
         return result, closest
+
+    def _distance(self, part: str) -> distance.MeshDistance:
+        """The head's or the body's distance query, its search tree built on first use."""
+        if part not in self._distances:
+            self._distances[part] = distance.MeshDistance(self.mesh if part == "head" else self.body)
+            _HEADS_WITH_TREES.add(self)
+        return self._distances[part]
 
     def signed_distance_volume(self, spacing: float = 0.002) -> Volume:
         """The signed distance to the head and the body on a grid (cached per spacing).

@@ -17,6 +17,7 @@ from hairstudio.stages.strands.grow import Grow, GrowParams
 from hairstudio.stages.strands.guides import Guides, GuidesParams
 from hairstudio.stages.strands.mask_constraint import Constrain, ConstrainParams
 from hairstudio.stages.orientation.orient import Orient, OrientParams
+from hairstudio.stages.orientation.photo_orientation import PhotoOrientation, PhotoOrientationParams
 from hairstudio.stages.strands.refine import Refine, RefineParams
 from hairstudio.stages.surface.remesh import Remesh, RemeshParams
 from hairstudio.stages.shape.retrieve import Retrieve, RetrieveParams
@@ -47,6 +48,9 @@ GRAPH = {
     "synthesize": (Synthesize(), {"surface": "remesh", "masks": "segment"}),
     "orient": (Orient(), {"surface": "remesh", "texture": "synthesize", "masks": "segment",
                           "model": "retrieve", "smoothed": "smooth", "deformed": "deform"}),
+    # On a worker thread beside field, guides and grow, which leave a core idle; refine's
+    # curls need it.
+    "photo_orientation": (PhotoOrientation(), {"masks": "segment"}),
     "field": (Field(), {"deformed": "deform", "surface": "remesh", "directions": "orient",
                         "masks": "segment"}),
     "guides": (Guides(), {}),
@@ -67,6 +71,7 @@ def preset_params(preset: str) -> dict:
     return {
         "segment": SegmentParams(),
         "cameras": CamerasParams(),
+        "photo_orientation": PhotoOrientationParams(),
         "retrieve": RetrieveParams(resolution=256 if full else 160, voxel_count=100 if full else 64),
         "smooth": SmoothParams(resolution=100 if full else 64, sigma_fraction=0.015),
         "deform": DeformParams(),

@@ -30,13 +30,21 @@ def test_a_type_round_trips_through_its_spec(numba_type, spec):
 
 
 def test_what_the_syntax_cannot_say_is_left_out():
-    read_only = types.Array(types.float64, 1, "C", readonly=True)
-    assert precompile.type_spec(read_only) is None
+    unaligned = types.Array(types.float64, 1, "C", aligned=False)
+    assert precompile.type_spec(unaligned) is None
     assert precompile.type_spec(types.IntegerLiteral(3)) is None
-    assert precompile.signature_spec((types.float64, read_only)) is None
+    assert precompile.signature_spec((types.float64, unaligned)) is None
     # One argument needs the trailing comma to stay a tuple.
     assert precompile.signature_spec((types.int64[::1],)) == "(int64[::1],)"
     assert precompile.parse_signature("(int64[::1], float64)") == (types.int64[::1], types.float64)
+
+
+def test_a_read_only_array_round_trips_with_its_prefix():
+    read_only = types.Array(types.float32, 2, "C", readonly=True)
+    assert precompile.type_spec(read_only) == "readonly float32[:, ::1]"
+    spec = precompile.signature_spec((types.float64[:, ::1], read_only, types.int64))
+    assert spec == "(float64[:, ::1], readonly float32[:, ::1], int64)"
+    assert precompile.parse_signature(spec) == (types.float64[:, ::1], read_only, types.int64)
 
 
 def test_the_shipped_list_names_kernels_with_their_arity():

@@ -7,6 +7,22 @@ import numpy as np
 from hairstudio.render import render_mesh_depth
 
 
+def occluder_depth(head, camera) -> np.ndarray:
+    """(H, W) float32 depth of the head and the body in a camera's view, metres; +inf where
+    neither is. Read-only.
+
+    :func:`~hairstudio.render.render_mesh_depth` of ``head.occluder``, kept on the head
+    (:meth:`~hairstudio.head.HeadModel.kept_view`) for the stages after this one: eight of
+    them hide the hair behind the head in the same four views.
+    """
+    keep = getattr(head, "kept_view", None)
+    if keep is None:  # a stand-in head (tests) keeps nothing
+        return render_mesh_depth(head.occluder, camera)
+    key = ("occluder depth", camera.P.tobytes(), np.asarray(camera.direction, np.float64).tobytes(),
+           int(camera.width), int(camera.height))
+    return keep(key, lambda: render_mesh_depth(head.occluder, camera))
+
+
 def view_weights(surface, head, masks: dict, cameras: dict, facing_power: float = 4.0,
                  depth_tolerance: float = 0.003) -> dict:
     """Per-view visibility weights of the surface's texels.
@@ -37,7 +53,7 @@ def view_weights(surface, head, masks: dict, cameras: dict, facing_power: float 
     for name, hair_mask in masks.items():
         camera = cameras[name]
         front_depth = np.minimum(render_mesh_depth(surface.mesh, camera),
-                                 render_mesh_depth(head.occluder, camera))
+                                 occluder_depth(head, camera))
         facing = -(normals @ camera.direction)
         pixels = camera.project(positions)
         u = np.rint(pixels[:, 0]).astype(np.int64)

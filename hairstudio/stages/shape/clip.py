@@ -17,7 +17,8 @@ import numpy as np
 
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.volume import Volume
-from hairstudio.render import render_mesh_depth, voxelize_mesh
+from hairstudio.render import voxelize_mesh
+from hairstudio.stages.inputs.projection import occluder_depth
 
 
 @dataclass(frozen=True)
@@ -64,11 +65,16 @@ def outer_vertices(mesh, head, spacing: float, clearance: float, samples: int) -
     fractions = np.linspace(0.0, 1.0, samples)[None, :] * np.maximum(length - clearance, 0.0)[:, None]
     unit = offsets / np.maximum(length, 1e-12)[:, None]
     outer = np.zeros(len(offsets), dtype=bool)
-    for start in range(0, len(offsets), 20_000):
-        stop = start + 20_000
-        points = centre + fractions[start:stop, :, None] * unit[start:stop, None, :]
-        inside = grid.sample(points.reshape(-1, 3), fill=0.0).reshape(-1, samples) > 0.5
-        outer[start:stop] = inside.any(axis=1)
+    # From the vertex end inward, each test point only for the vertices not yet found
+    # outer: an outer vertex is usually found at its first one, just below it.
+    pending = np.arange(len(offsets))
+    for sample in reversed(range(samples)):
+        if not len(pending):
+            break
+        points = centre + fractions[pending, sample, None] * unit[pending]
+        found = grid.sample(points, fill=0.0) > 0.5
+        outer[pending[found]] = True
+        pending = pending[~found]
     return outer
 
 
@@ -77,7 +83,7 @@ def face_vertices(mesh, masks: dict, cameras: dict, head, margin: float) -> np.n
     clipped = np.zeros(mesh.n_vertices, dtype=bool)
     for name, hair_mask in masks.items():
         camera = cameras[name]
-        head_depth = render_mesh_depth(head.occluder, camera)
+        head_depth = occluder_depth(head, camera)
         pixels = np.rint(camera.project(mesh.vertices)).astype(np.int64)
         u, v = pixels[:, 0], pixels[:, 1]
         inside = (u >= 0) & (v >= 0) & (u < camera.width) & (v < camera.height)

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from numba import njit
+from numba import njit, prange
+from scipy.linalg.lapack import dgesv
 from scipy import ndimage
-from scipy.interpolate import RBFInterpolator
 
 
 def outer_contour(mask: np.ndarray) -> np.ndarray:
@@ -234,14 +234,18 @@ def contour_correspondences(source_mask: np.ndarray, target_mask: np.ndarray, co
 class ContourWarp:
     """A 2D thin-plate-spline warp of an image plane fitted to point correspondences.
 
+    The spline of :class:`scipy.interpolate.RBFInterpolator` (``thin_plate_spline``, a
+    degree-1 polynomial, its ``smoothing``), fitted the same way and evaluated by a numba
+    kernel over all the points at once: the mesh's tens of thousands of vertices, each
+    iteration of ``deform`` in every view.
+
     Parameters
     ----------
     source_points, target_points : (K, 2) float, pixels
         ``W(source_points[k]) ~ target_points[k]``.
     smoothing : float
-        :class:`scipy.interpolate.RBFInterpolator` smoothing, applied in coordinates
-        centred on the source points and scaled to unit RMS radius (so it does not
-        depend on the image resolution).
+        Added to the kernel matrix's diagonal, in coordinates centred on the source points
+        and scaled to unit RMS radius (so it does not depend on the image resolution).
     """
 
     def __init__(self, source_points, target_points, smoothing: float):
@@ -249,19 +253,70 @@ class ContourWarp:
         target_points = np.asarray(target_points, dtype=np.float64)
         self.centre = source_points.mean(axis=0)
         self.scale = max(float(np.sqrt(((source_points - self.centre) ** 2).sum(axis=1).mean())), 1e-9)
-        self._displacement = RBFInterpolator((source_points - self.centre) / self.scale,
-                                             target_points - source_points,
-                                             kernel="thin_plate_spline", smoothing=smoothing)
+        centres = (source_points - self.centre) / self.scale
+        # The polynomial's coordinates, centred and scaled on the centres' box (as SciPy
+        # does, for a well-conditioned system).
+        lower, upper = centres.min(axis=0), centres.max(axis=0)
+        self.poly_shift = (upper + lower) / 2.0
+        self.poly_scale = np.where(upper > lower, (upper - lower) / 2.0, 1.0)
+        count = len(centres)
+        system = np.zeros((count + 3, count + 3))
+        system[:count, :count] = _thin_plate(np.linalg.norm(centres[:, None] - centres[None], axis=2))
+        system[:count, :count] += smoothing * np.eye(count)
+        polynomial = np.hstack([np.ones((count, 1)), (centres - self.poly_shift) / self.poly_scale])
+        system[:count, count:] = polynomial
+        system[count:, :count] = polynomial.T
+        rhs = np.zeros((count + 3, 2))
+        rhs[:count] = target_points - source_points
+        self.centres = np.ascontiguousarray(centres)
+        # LAPACK's gesv through SciPy, as RBFInterpolator: numpy's own (threaded) BLAS gives
+        # other last bits with another thread count, and the same seed must give the same
+        # result on any machine.
+        _, _, self.coefficients, info = dgesv(system, rhs, overwrite_a=True, overwrite_b=True)
+        if info != 0:
+            raise np.linalg.LinAlgError("the contour warp's system is singular")
 
     def displacement(self, pixels) -> np.ndarray:
         """(N, 2) float64 pixel offsets ``W(x) - x`` at (N, 2) pixels."""
         pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
-        return self._displacement((pixels - self.centre) / self.scale)
+        return _evaluate_thin_plate(np.ascontiguousarray((pixels - self.centre) / self.scale),
+                                    self.centres, self.coefficients, self.poly_shift,
+                                    self.poly_scale)
 
     def __call__(self, pixels) -> np.ndarray:
         """(N, 2) float64 warped pixels ``W(x)`` of (N, 2) pixels."""
         pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
         return pixels + self.displacement(pixels)
+
+
+def _thin_plate(radius: np.ndarray) -> np.ndarray:
+    """``r^2 log r``, 0 at 0."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(radius > 0, radius ** 2 * np.log(np.maximum(radius, 1e-300)), 0.0)
+
+
+@njit(cache=True, parallel=True)
+def _evaluate_thin_plate(points, centres, coefficients, poly_shift, poly_scale):
+    """(N, 2) the spline at (N, 2) points: the kernel terms, then the polynomial's."""
+    count = centres.shape[0]
+    out = np.empty((points.shape[0], 2))
+    for i in prange(points.shape[0]):
+        x, y = points[i, 0], points[i, 1]
+        u = coefficients[count, 0] \
+            + coefficients[count + 1, 0] * (x - poly_shift[0]) / poly_scale[0] \
+            + coefficients[count + 2, 0] * (y - poly_shift[1]) / poly_scale[1]
+        v = coefficients[count, 1] \
+            + coefficients[count + 1, 1] * (x - poly_shift[0]) / poly_scale[0] \
+            + coefficients[count + 2, 1] * (y - poly_shift[1]) / poly_scale[1]
+        for k in range(count):
+            squared = (x - centres[k, 0]) ** 2 + (y - centres[k, 1]) ** 2
+            if squared > 0.0:
+                phi = 0.5 * squared * np.log(squared)  # r^2 log r
+                u += coefficients[k, 0] * phi
+                v += coefficients[k, 1] * phi
+        out[i, 0] = u
+        out[i, 1] = v
+    return out
 
 
 # --- masks -------------------------------------------------------------------------------

@@ -54,6 +54,7 @@ Head
 
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import igl
@@ -62,8 +63,10 @@ from scipy import sparse
 from scipy.sparse.linalg import splu
 
 from hairstudio.core.mesh import TriangleMesh
+from hairstudio.core.parallel import each_view_in_parallel
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.render import render_mesh_depth, voxelize_mesh
+from hairstudio.stages.inputs.projection import occluder_depth
 from hairstudio.stages.shape.contours import ContourWarp, contour_correspondences
 
 
@@ -174,15 +177,43 @@ class ShiftedSolver:
         self.base = base.tocsc()
         self.identity = sparse.identity(base.shape[0], format="csc")
         self.factors: dict[float, object] = {}
+        self._pending: dict[float, Future] = {}
+        self._executor: ThreadPoolExecutor | None = None
+
+    @staticmethod
+    def _key(mu: float) -> float:
+        return round(float(mu), 9)
+
+    def _factor(self, key: float):
+        return splu((self.base + key * self.identity).tocsc(), permc_spec="MMD_AT_PLUS_A",
+                    diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+
+    def prefetch(self, mus) -> None:
+        """Start factorising for these ``mu`` on a worker thread (SuperLU runs outside
+        Python's lock), while the caller computes the right-hand sides."""
+        for key in dict.fromkeys(self._key(mu) for mu in mus):
+            if key not in self.factors and key not in self._pending:
+                if self._executor is None:
+                    self._executor = ThreadPoolExecutor(max_workers=1,
+                                                        thread_name_prefix="hairstudio-factor")
+                self._pending[key] = self._executor.submit(self._factor, key)
 
     def solve(self, mu: float, rhs: np.ndarray) -> np.ndarray:
         """(V,) float64 solution of ``(mu I + B) y = rhs``, ``mu > 0``."""
-        key = round(float(mu), 9)
+        key = self._key(mu)
         if key not in self.factors:
-            self.factors[key] = splu((self.base + key * self.identity).tocsc(),
-                                     permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                                     options={"SymmetricMode": True})
+            pending = self._pending.pop(key, None)
+            self.factors[key] = pending.result() if pending is not None else self._factor(key)
         return self.factors[key].solve(rhs)
+
+    def close(self) -> None:
+        """Drop the factorisations not yet asked for and end the worker."""
+        for pending in self._pending.values():
+            pending.cancel()
+        self._pending.clear()
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
+            self._executor = None
 
 
 def view_targets(mesh: TriangleMesh, hair_mask: np.ndarray, camera, params: DeformParams,
@@ -311,13 +342,34 @@ def deform_to_masks(mesh: TriangleMesh, masks: dict, cameras: dict, params: Defo
     weight = params.laplacian_weight
     solver = ShiftedSolver(weight * (laplacian.T @ laplacian))
     anchor = 1e-3  # a weak pull to the current positions: no null space if views are missing
-    head_depths = ({name: render_mesh_depth(head.occluder, cameras[name]) for name in masks}
+    head_depths = ({name: occluder_depth(head, cameras[name]) for name in masks}
                    if head is not None else {})
     silhouettes = params.silhouettes
     if silhouettes == "auto":
         silhouettes = "with-head" if head is not None and encloses(mesh, head.centre) else "visible"
     steps = params.iterations + (head is not None)
     current = mesh.vertices.copy()
+    try:
+        # The views' shifts, if every view finds its targets (as a view almost always
+        # does): factorised while the first round's warps are fitted.
+        expected = np.zeros((3, 3))
+        for name in masks:
+            expected += sum(np.outer(axis, axis) for axis in (cameras[name].right, cameras[name].up))
+        solver.prefetch(np.linalg.eigvalsh(expected) + anchor)
+        current = yield from _rounds(mesh, current, laplacian, rest_magnitude, solver, anchor,
+                                     masks, cameras, params, head_depths, silhouettes, steps)
+    finally:
+        solver.close()
+    if head is not None:
+        yield Progress(params.iterations / steps, "pushing the hair out of the head")
+        current = push_out_of_head(current, head, params.head_clearance)
+    return TriangleMesh(current, mesh.faces)
+
+
+def _rounds(mesh, current, laplacian, rest_magnitude, solver, anchor, masks, cameras, params,
+            head_depths, silhouettes, steps):
+    """The rounds of Eq. 2 (a generator returning the new vertices)."""
+    weight = params.laplacian_weight
     for iteration in range(params.iterations):
         yield Progress(iteration / steps, f"deforming to the masks ({iteration + 1}/{params.iterations})")
         shape = TriangleMesh(current, mesh.faces)
@@ -325,10 +377,11 @@ def deform_to_masks(mesh: TriangleMesh, masks: dict, cameras: dict, params: Defo
         # 3 x 3 matrix M = sum_i (r r^T + u u^T) for all vertices.
         data_matrix = np.zeros((3, 3))
         data_rhs = np.zeros_like(current)
-        for name, hair_mask in masks.items():
+        view_results = each_view_in_parallel(
+            lambda name: view_targets(shape, masks[name], cameras[name], params,
+                                      head_depths.get(name), silhouettes), list(masks))
+        for name, (targets, _) in zip(masks, view_results):
             camera = cameras[name]
-            targets, _ = view_targets(shape, hair_mask, camera, params, head_depths.get(name),
-                                      silhouettes)
             if targets is None:
                 continue
             for axis in (camera.right, camera.up):
@@ -351,10 +404,7 @@ def deform_to_masks(mesh: TriangleMesh, masks: dict, cameras: dict, params: Defo
         if not np.isfinite(solved).all():
             break
         current = solved
-    if head is not None:
-        yield Progress(params.iterations / steps, "pushing the hair out of the head")
-        current = push_out_of_head(current, head, params.head_clearance)
-    return TriangleMesh(current, mesh.faces)
+    return current
 
 
 class Deform(Stage):

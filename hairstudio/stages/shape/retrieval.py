@@ -20,7 +20,7 @@ from numba import njit, prange
 from scipy import ndimage
 
 from hairstudio.core.camera import Camera
-from hairstudio.render import render_mesh_depth
+from hairstudio.stages.inputs.projection import occluder_depth
 
 
 def scaled_camera(camera: Camera, factor: float) -> Camera:
@@ -121,7 +121,7 @@ class RetrievalViews:
             small = downsample_mask(masks[name], camera.width, camera.height)
             self.masks[i, :camera.height, :camera.width] = small
             self.distances[i] = boundary_distance(self.masks[i])
-            self.head_depths[i, :camera.height, :camera.width] = render_mesh_depth(head.occluder, camera)
+            self.head_depths[i, :camera.height, :camera.width] = occluder_depth(head, camera)
         self.areas = np.maximum(self.masks.reshape(len(self.names), -1).sum(axis=1), 1).astype(np.float64)
         self.projections = np.stack([self.cameras[n].P for n in self.names])
         self.directions = np.stack([self.cameras[n].direction for n in self.names])

@@ -15,7 +15,7 @@ from scipy import ndimage
 from hairstudio.core.errors import InputError
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.volume import Volume
-from hairstudio.render import render_mesh_depth
+from hairstudio.stages.inputs.projection import occluder_depth
 from hairstudio.stages.shape.retrieval import RetrievalViews, model_silhouette, score_models
 from hairstudio.stages.shape.visual_hull import visual_hull
 
@@ -82,7 +82,7 @@ def silhouette_ious(occupancy: Volume, masks: dict, cameras: dict, head) -> dict
     ious = {}
     for name, mask in masks.items():
         camera = cameras[name]
-        silhouette = model_silhouette(points, occupancy.spacing, camera, render_mesh_depth(head.occluder, camera))
+        silhouette = model_silhouette(points, occupancy.spacing, camera, occluder_depth(head, camera))
         union = (silhouette | mask).sum()
         ious[name] = float((silhouette & mask).sum() / union) if union else 1.0
     return ious

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from hairstudio.core.volume import Volume
-from hairstudio.render import render_mesh_depth
+from hairstudio.stages.inputs.projection import occluder_depth
 
 
 def carve(points: np.ndarray, masks: dict, cameras: dict, head_depths: dict) -> np.ndarray:
@@ -57,7 +57,7 @@ def visual_hull(masks: dict, cameras: dict, head, voxel_count: int = 100) -> Vol
     Volume
         Occupancy (NX, NY, NZ) float32, 1 inside the hair (outside the head), else 0.
     """
-    head_depths = {name: render_mesh_depth(head.occluder, cameras[name]) for name in masks}
+    head_depths = {name: occluder_depth(head, cameras[name]) for name in masks}
     head_lower, head_upper = head.mesh.bounds()
     # A coarse pass finds the hull's extent, a fine pass carves it.
     coarse = Volume.around(head_lower - [0.3, 0.6, 0.3], head_upper + [0.3, 0.3, 0.3], 0.01)

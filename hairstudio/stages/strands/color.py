@@ -27,6 +27,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
+from hairstudio.core.parallel import each_view_in_parallel
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.strands import Strands
 from hairstudio.render import srgb_to_linear
@@ -187,25 +188,29 @@ def photo_gain(strands: Strands, colors: np.ndarray, photos: dict, masks: dict, 
     starts, counts = strands.offsets[chosen], strands.counts[chosen]
     index = np.repeat(starts - np.concatenate([[0], np.cumsum(counts)[:-1]]), counts) + np.arange(counts.sum())
     subset_colors = colors[index].astype(np.float32)
-    photo_medians, render_medians = [], []
-    for name, photo in photos.items():
+
+    def medians(name):
+        """The photo's median hair colour and the two renders', or None."""
         camera = half_size(cameras[name])
         size = (camera.width, camera.height)
         mask = cv2.resize(masks[name].astype(np.uint8), size, interpolation=cv2.INTER_NEAREST)
         # The mask's border mixes hair with the background: leave it out.
         inner = cv2.erode(mask, np.ones((5, 5), np.uint8)) > 0
-        small = cv2.resize(photo[..., :3], size, interpolation=cv2.INTER_AREA)
+        small = cv2.resize(photos[name][..., :3], size, interpolation=cv2.INTER_AREA)
         hair = rasterize_strands(subset, camera, 1.0).covered & inner
         if inner.sum() < 50 or hair.sum() < 50:
-            continue
-        photo_medians.append(np.median(srgb_to_linear(small[inner]), axis=0))
+            return None
         # The render is about ``specular + k * albedo`` per channel (the white primary lobe
         # does not scale with the colour): two renders give both terms.
-        render_medians.append([
-            np.median(srgb_to_linear(render_strands_shaded(
-                subset, camera, head_mesh=head_mesh, vertex_colors=subset_colors * scale ** (1 / 2.2),
-                width_px=1.0)[hair]), axis=0)
-            for scale in (1.0, 0.5)])  # linear scales of the albedo (sRGB is gamma 2.2)
+        return (np.median(srgb_to_linear(small[inner]), axis=0),
+                [np.median(srgb_to_linear(render_strands_shaded(
+                    subset, camera, head_mesh=head_mesh, vertex_colors=subset_colors * scale ** (1 / 2.2),
+                    width_px=1.0)[hair]), axis=0)
+                 for scale in (1.0, 0.5)])  # linear scales of the albedo (sRGB is gamma 2.2)
+
+    found = [m for m in each_view_in_parallel(medians, list(photos)) if m is not None]
+    photo_medians = [photo for photo, _ in found]
+    render_medians = [renders for _, renders in found]
     if not photo_medians:
         return np.ones(3)
     photo = np.mean(photo_medians, axis=0)

@@ -22,9 +22,11 @@ from scipy import ndimage, sparse
 from scipy.sparse.linalg import cg
 from scipy.spatial import cKDTree
 
+from hairstudio.core.parallel import in_parallel
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.volume import Volume
-from hairstudio.render import render_mesh_depth, voxelize_mesh
+from hairstudio.render import voxelize_mesh
+from hairstudio.stages.inputs.projection import occluder_depth
 from hairstudio.stages.strands.laplace import grid_laplacian, normalised, solve_smooth_field
 from hairstudio.stages.shape.visual_hull import carve
 
@@ -180,7 +182,7 @@ def hair_volume(deformed, head, masks, cameras, params: FieldParams):
     head_distance = head.signed_distance_volume().sample(grid_points, fill=1.0).reshape(grid.shape)
     hair = inside & (head_distance > 0)
     candidates = np.flatnonzero(hair)
-    head_depths = {name: render_mesh_depth(head.occluder, cameras[name]) for name in masks}
+    head_depths = {name: occluder_depth(head, cameras[name]) for name in masks}
     allowed = carve(grid_points[candidates], masks, cameras, head_depths)
     hair.reshape(-1)[candidates[~allowed]] = False
     domain = ndimage.binary_dilation(hair, iterations=2) & (head_distance > -params.spacing)
@@ -305,20 +307,28 @@ def build_field(deformed, surface, directions, head, masks, cameras, params: Fie
                          f"{', '.join(FIELD_METHODS)})")
     yield Progress(0.05, "voxelizing the hair volume")
     grid, hair, domain, head_distance = hair_volume(deformed, head, masks, cameras, params)
-    yield Progress(0.2, "gathering constraints")
-    targets, constrained = direction_constraints(grid, domain, surface, directions, head, params)
-    yield Progress(0.35, f"solving the direction field ({int(domain.sum())} voxels)")
     occupancy = Volume(hair.astype(np.float32), grid.origin, grid.spacing)
     if params.method == "simple":
+        yield Progress(0.2, "gathering constraints")
+        targets, constrained = direction_constraints(grid, domain, surface, directions, head, params)
+        yield Progress(0.35, f"solving the direction field ({int(domain.sum())} voxels)")
         field = solve_direction_field(domain, targets, constrained, params.solver_iterations)
         return DirectionField(Volume(field, grid.origin, grid.spacing), occupancy)
-    field, used = solve_smooth_field(domain, targets, constrained, params.solver_iterations,
-                                     params.solver_levels, params.solver_tolerance)
-    yield Progress(0.65, f"solving the normal volume (direction: {used} iterations per level)")
-    normal_targets, normal_weights = normal_constraints(grid, domain, surface, head_distance, head,
-                                                        params)
-    normal, _ = solve_smooth_field(domain, normal_targets, normal_weights, params.solver_iterations,
-                                   params.solver_levels, params.solver_tolerance)
+
+    def direction_field():
+        targets, constrained = direction_constraints(grid, domain, surface, directions, head, params)
+        return solve_smooth_field(domain, targets, constrained, params.solver_iterations,
+                                  params.solver_levels, params.solver_tolerance)[0]
+
+    def normal_volume():
+        targets, weights = normal_constraints(grid, domain, surface, head_distance, head, params)
+        return solve_smooth_field(domain, targets, weights, params.solver_iterations,
+                                  params.solver_levels, params.solver_tolerance)[0]
+
+    # The two solves are independent and mostly serial (sparse products, numpy): side by side.
+    yield Progress(0.2, f"solving the direction field and the normal volume "
+                        f"({int(domain.sum())} voxels)")
+    field, normal = in_parallel([direction_field, normal_volume])
     return DirectionField(Volume(normalised(field), grid.origin, grid.spacing), occupancy,
                           Volume(normalised(normal), grid.origin, grid.spacing))
 

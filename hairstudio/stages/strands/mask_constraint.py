@@ -24,7 +24,7 @@ from scipy import ndimage
 
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.strands import Strands
-from hairstudio.render import render_mesh_depth
+from hairstudio.stages.inputs.projection import occluder_depth
 from hairstudio.stages.strands.field import FIELD_METHODS
 from hairstudio.stages.strands.skinning import push_off_head
 
@@ -110,7 +110,7 @@ class MaskTest:
 
     def __init__(self, masks: dict, cameras: dict, head):
         self.masks, self.cameras = masks, cameras
-        self.head_depth = {name: render_mesh_depth(head.occluder, cameras[name]) for name in masks}
+        self.head_depth = {name: occluder_depth(head, cameras[name]) for name in masks}
         # For every pixel, the nearest hair pixel (row and column).
         self.nearest = {name: ndimage.distance_transform_edt(~mask, return_distances=False,
                                                              return_indices=True)

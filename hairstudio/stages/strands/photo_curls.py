@@ -33,8 +33,8 @@ from scipy.spatial import cKDTree
 
 from hairstudio.core.camera import Camera
 from hairstudio.core.strands import Strands
-from hairstudio.render import render_mesh_depth, render_strands_depth
-from hairstudio.stages.orientation.orient import orientation_in_mask
+from hairstudio.render import render_strands_depth
+from hairstudio.stages.inputs.projection import occluder_depth
 from hairstudio.stages.strands.skinning import padded
 
 
@@ -65,22 +65,6 @@ class CurlFit:
     gain: float
 
 
-def view_orientations(capture, masks, iterations: int) -> dict:
-    """Per view ``(cos, sin)`` of twice the photo's Gabor angle, times its confidence.
-
-    Returns
-    -------
-    dict of str to (2, H, W) float32
-        Zero outside the hair mask.
-    """
-    out = {}
-    for name, mask in masks.items():
-        angle, confidence = orientation_in_mask(capture.view(name).image, mask, iterations)
-        weight = np.where(mask, np.clip(confidence, 0.0, 1.0), 0.0).astype(np.float32)
-        out[name] = np.stack([weight * np.cos(2 * angle), weight * np.sin(2 * angle)])
-    return out
-
-
 def orientation_coherence(views: dict, masks: dict, cameras: dict, scale: float) -> float:
     """How alike the photos' orientations are within ``scale`` (metres) of each other.
 
@@ -105,7 +89,7 @@ def front_depths(strands: Strands, cameras: dict, head) -> np.ndarray:
     """(V, H, W) float32 depth of the front-most strand or head surface in each camera's
     view (in ``cameras``' order; all of one size), metres, +inf where neither is."""
     return np.stack([np.minimum(render_strands_depth(strands, camera, 3.0),
-                                render_mesh_depth(head.occluder, camera))
+                                occluder_depth(head, camera))
                      for camera in cameras.values()]).astype(np.float32)
 
 
@@ -293,7 +277,7 @@ def fit_curls(strands: Strands, views: dict, cameras: dict, head, radii, pitches
     ----------
     strands : Strands
     views : dict of str to (2, H, W) float32
-        :func:`view_orientations`.
+        :func:`~hairstudio.stages.orientation.photo_orientation.view_orientations`.
     cameras : dict of str to Camera
     head : HeadModel
     radii, pitches : sequence of float, metres

@@ -31,11 +31,12 @@ import numpy as np
 
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.strands import Strands
+from hairstudio.stages.orientation.photo_orientation import view_orientations
 from hairstudio.stages.strands.field import FIELD_METHODS
 from hairstudio.stages.strands.helix import helix_detail_kernel, pitch_grid
 from hairstudio.stages.strands.photo_curls import (apply_curls, depth_below_front, fit_curls,
                                                     front_depths, orientation_coherence,
-                                                    shell_cameras, view_orientations)
+                                                    shell_cameras)
 
 #: Resolution of the views all round the hair that tell how deep a vertex lies, pixels per
 #: metre (1 mm, below the curl's few millimetres).
@@ -113,8 +114,6 @@ class RefineParams:
         0.205 / 0.740 with the input views' fronts only, 0.003 28.5 / 0.202 / 0.728,
         0.006 27.8 / 0.201 / 0.716; the curls' phases are not where the photos' are to a
         millimetre, and a front-most curl off the photo's costs orientation.
-    curl_gabor_iterations : int, default: 1
-        Passes of the Gabor bank on each photo.
     """
 
     enabled: bool = True
@@ -143,7 +142,6 @@ class RefineParams:
     curl_depth_tolerance: float = 0.002
     curl_front_margin: float = 0.006
     curl_front_fade: float = 0.006
-    curl_gabor_iterations: int = 1
 
 
 def smooth_strands(strands: Strands, passes: int, head, head_margin: float) -> Strands:
@@ -199,8 +197,13 @@ def helix_detail(guides: Strands, normal_volume, params: RefineParams):
     return displacement, {"segments": int(stats[:, 0].sum()), "pieces_fitted": int(stats[:, 1].sum())}
 
 
-def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: RefineParams):
+def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: RefineParams,
+                     views: dict | None = None):
     """The guides and the fill curled as the photos show, and what the fit chose.
+
+    ``views`` are the photos' orientations (``photo_orientation``;
+    :func:`~hairstudio.stages.orientation.photo_orientation.view_orientations`), made here
+    when not given.
 
     Returns
     -------
@@ -210,7 +213,8 @@ def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: R
         ``curl_coherence``, and where the hair curls ``curl_gain``, ``curl_radius_mm``,
         ``curl_pitch_mm``, ``curl_hand``, ``curled_strands``.
     """
-    views = view_orientations(capture, masks, params.curl_gabor_iterations)
+    if views is None:
+        views = view_orientations(capture, masks)
     coherence = orientation_coherence(views, masks, cameras, params.curl_coherence_scale)
     if coherence >= params.curl_max_coherence:
         return None, None, {"curl_coherence": round(coherence, 4)}
@@ -238,9 +242,9 @@ def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: R
 
 
 def refine_hair(hair: SkinnedHair, field, head, params: RefineParams, capture=None, masks=None,
-                cameras=None):
+                cameras=None, views: dict | None = None):
     """Helix detail on the guides, carried to the fill, then curls from the photos (a
-    generator returning SkinnedHair)."""
+    generator returning SkinnedHair; ``views`` as :func:`curl_from_photos` takes them)."""
     if field.normal is None:
         raise ValueError("the paper's refinement needs the normal volume (field method 'paper')")
     yield Progress(0.0, f"fitting piecewise helices to {len(hair.guides)} guides")
@@ -258,7 +262,7 @@ def refine_hair(hair: SkinnedHair, field, head, params: RefineParams, capture=No
     if params.photo_curls and capture is not None and masks and cameras:
         yield Progress(0.7, "fitting curls to the photos' orientation")
         guides, filled, curl_stats = curl_from_photos(refined, capture, masks, cameras, head,
-                                                      params)
+                                                      params, views)
         stats.update(curl_stats)
         if guides is not None:
             refined = hair.with_guides(guides, filled, stats)
@@ -269,7 +273,7 @@ class Refine(Stage):
     """Strand detail: piecewise helices (``paper``) or smoothing (``simple``)."""
 
     name, version = "refine", 6
-    inputs = ("strands", "field", "head", "capture", "masks", "cameras")
+    inputs = ("strands", "field", "head", "capture", "masks", "cameras", "photo_orientation")
     Params = RefineParams
 
     def run(self, inputs, params: RefineParams):
@@ -284,7 +288,7 @@ class Refine(Stage):
                 raise ValueError("the simple refinement smooths Strands, not skinned hair")
             hair = yield from refine_hair(strands, inputs["field"], inputs["head"], params,
                                           inputs.get("capture"), inputs.get("masks"),
-                                          inputs.get("cameras"))
+                                          inputs.get("cameras"), inputs.get("photo_orientation"))
             return hair
         if params.method == "paper":
             raise ValueError("the paper's refinement needs skinned hair (grow method 'paper')")

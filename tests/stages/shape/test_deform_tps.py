@@ -316,3 +316,23 @@ def test_deform_raises_the_visible_iou_of_the_sample_hull(head):
     for name in masks:
         assert after[name] > before[name] + 0.01, (name, before, after)
     assert head.signed_distance(deformed.vertices).min() > 0.001 - 1e-5
+
+
+def test_the_warp_is_scipys_thin_plate_spline():
+    """The numba evaluation is RBFInterpolator's spline (thin plate, degree 1, smoothing)."""
+    from scipy.interpolate import RBFInterpolator
+
+    rng = np.random.default_rng(5)
+    angle = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+    source = np.stack([400 + 200 * np.cos(angle), 400 + 250 * np.sin(angle)], axis=1)
+    target = source + rng.normal(0, 4, source.shape)
+    smoothing = DeformParams().warp_smoothing
+    warp = ContourWarp(source, target, smoothing)
+    pixels = rng.uniform(0, 800, (5000, 2))
+    pixels[:120] = source  # on the centres themselves (r = 0)
+    centre = source.mean(axis=0)
+    scale = np.sqrt(((source - centre) ** 2).sum(axis=1).mean())
+    reference = RBFInterpolator((source - centre) / scale, target - source,
+                                kernel="thin_plate_spline", smoothing=smoothing)
+    np.testing.assert_allclose(warp.displacement(pixels), reference((pixels - centre) / scale),
+                               rtol=0, atol=1e-8)

@@ -332,3 +332,22 @@ def test_stage_params_and_algorithm_settings_share_defaults():
     made, default = SynthesizeParams().settings(), SynthesisSettings()
     for field in dataclasses.fields(SynthesisSettings):
         assert np.allclose(getattr(made, field.name), getattr(default, field.name)), field.name
+
+
+def test_the_views_shared_by_the_scales_give_the_same_sources():
+    """A ViewStack made once for all scales gives what each scale's own would."""
+    from hairstudio.stages.surface.synthesis.sources import view_stack
+
+    case = scene(tilt_degrees=20.0)
+    masks, cameras = {"front": np.ones((SIZE, SIZE), bool)}, {"front": case.camera}
+    geometry = {"front": view_geometry(case.mesh, far_head(), case.camera)}
+    shared = view_stack(masks, cameras, geometry)
+    for texel_size in (1.0 / SCALE, 3.0 / SCALE):
+        alone = source_stack(case.capture, masks, cameras, geometry, case.texel_xyz,
+                             case.texel_normal, texel_size=texel_size)
+        given = source_stack(case.capture, masks, cameras, geometry, case.texel_xyz,
+                             case.texel_normal, texel_size=texel_size, views=shared)
+        for name in ("images", "frame_maps", "valid", "sizes", "texel_in_source", "texel_seen",
+                     "texel_facing", "texel_photo", "projection"):
+            np.testing.assert_array_equal(getattr(alone, name), getattr(given, name), name)
+        assert alone.valid.any() and not alone.valid.all()

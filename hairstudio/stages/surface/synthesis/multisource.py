@@ -28,7 +28,8 @@ from hairstudio.stages.surface.synthesis import patchmatch, voting
 from hairstudio.stages.surface.synthesis.flow import flow_tensor_steps, turned_frames
 from hairstudio.stages.surface.synthesis.patches import patch_layout_steps
 from hairstudio.stages.surface.synthesis.poisson import ScreenedPoisson, texel_neighbours
-from hairstudio.stages.surface.synthesis.sources import source_stack_steps, turn_frames, view_geometry
+from hairstudio.stages.surface.synthesis.sources import (source_stack_steps, turn_frames,
+                                                         view_geometry, view_stack)
 
 #: Longest stretch of numba work between two yields, seconds (a cancel lands within it).
 WORK_SLICE_SECONDS = 0.15
@@ -315,6 +316,7 @@ def synthesize_texture(surface, capture, masks: dict, cameras: dict, head,
                 geometry[name] = turn_frames(geometry[name], fine_mesh, cameras[name],
                                              fine_tensors)
     previous, seconds, iteration_counter = None, {}, 0
+    views = None  # what the photos' pixels show of G: the same at every scale
     for scale_index, (level, iterations) in enumerate(zip(levels, counts)):
         started = time.perf_counter()
         label = f"scale {scale_index + 1}/{len(levels)}"
@@ -339,9 +341,12 @@ def synthesize_texture(surface, capture, masks: dict, cameras: dict, head,
         with phases("sources"):
             neighbours, texel_size = texel_neighbours(valid, level.positions)
             poisson = ScreenedPoisson(neighbours, settings.screening)
+        if views is None:
+            with phases("sources"):
+                views = view_stack(masks, cameras, geometry, settings.source_angle)
         sources = yield from _timed_steps(
             source_stack_steps(capture, masks, cameras, geometry, texel_xyz, texel_normal,
-                               texel_size, settings.source_angle),
+                               texel_size, settings.source_angle, views=views),
             phases, "sources", done_work / total_work, f"{label}: sources")
         alpha = view_blend_weights(sources.texel_facing, settings.alpha_power)
         yield Progress(done_work / total_work, f"{label}: initialising")

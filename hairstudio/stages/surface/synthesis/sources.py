@@ -18,7 +18,8 @@ import numpy as np
 
 from hairstudio.core.mesh import TriangleMesh
 from hairstudio.core.pipeline import drain
-from hairstudio.render import rasterize_mesh, render_mesh_depth
+from hairstudio.render import rasterize_mesh
+from hairstudio.stages.inputs.projection import occluder_depth
 from hairstudio.stages.surface.synthesis.flow import turned_frame_map, turned_frames
 from hairstudio.stages.surface.synthesis.frames import tangent_frames
 from hairstudio.stages.surface.synthesis.patchmatch import sample_rgb_image
@@ -158,7 +159,7 @@ def view_geometry(surface_mesh: TriangleMesh, head, camera, frames: bool = True)
     """
     raster = rasterize_mesh(surface_mesh, camera)
     frames, facing, depth = frame_map(surface_mesh, camera, raster=raster, frames=frames)
-    return ViewGeometry(frames, facing, depth, render_mesh_depth(head.occluder, camera), raster)
+    return ViewGeometry(frames, facing, depth, occluder_depth(head, camera), raster)
 
 
 def turn_frames(geometry: ViewGeometry, surface_mesh: TriangleMesh, camera,
@@ -205,6 +206,59 @@ def _texels_in_view(texel_xyz, texel_normal, P, direction, front_depth, hair_mas
         photo[t, 2] = b
 
 
+@dataclass(eq=False)
+class ViewStack:
+    """What the photos' pixels show of G, the same at every scale (padded to the largest
+    photo), for :func:`source_stack_steps`.
+
+    Parameters
+    ----------
+    names : list of str
+    frames : (n, H, W, 6) float32
+        :attr:`ViewGeometry.frames` of each view.
+    valid : (n, H, W) bool
+        Pixels whose surface point is in S: G in front of the head, in the mask, facing the
+        camera within ``max_angle``.
+    sizes : (n, 2) int64
+        ``(height, width)`` of each photo.
+    valid_pixels : list of (K, 2) int64
+        ``(u, v)`` of the valid pixels.
+    front_depth : list of (h, w) float64
+        The nearer of G and the head in each view, metres.
+    """
+
+    names: list
+    frames: np.ndarray
+    valid: np.ndarray
+    sizes: np.ndarray
+    valid_pixels: list
+    front_depth: list
+
+
+def view_stack(masks: dict, cameras: dict, geometry: dict, max_angle: float = np.pi / 4) -> ViewStack:
+    """The :class:`ViewStack` of the views in ``masks`` (``geometry``: :func:`view_geometry`)."""
+    names = list(masks)
+    height = max(cameras[n].height for n in names)
+    width = max(cameras[n].width for n in names)
+    count = len(names)
+    frames = np.zeros((count, height, width, 6), np.float32)
+    valid = np.zeros((count, height, width), bool)
+    sizes = np.zeros((count, 2), np.int64)
+    valid_pixels, front_depth = [], []
+    min_facing = np.cos(max_angle)
+    for i, name in enumerate(names):
+        camera, seen_here = cameras[name], geometry[name]
+        h, w = camera.height, camera.width
+        sizes[i] = h, w
+        frames[i, :h, :w] = seen_here.frames
+        front = seen_here.depth < seen_here.head_depth
+        valid[i, :h, :w] = front & masks[name] & (seen_here.facing >= min_facing)
+        rows, cols = np.nonzero(valid[i, :h, :w])
+        valid_pixels.append(np.stack([cols, rows], axis=1).astype(np.int64))
+        front_depth.append(np.minimum(seen_here.depth, seen_here.head_depth))
+    return ViewStack(names, frames, valid, sizes, valid_pixels, front_depth)
+
+
 def source_stack(*args, **kwargs) -> SourceStack:
     """:func:`source_stack_steps` run to its end."""
     return drain(source_stack_steps(*args, **kwargs))
@@ -212,7 +266,8 @@ def source_stack(*args, **kwargs) -> SourceStack:
 
 def source_stack_steps(capture, masks: dict, cameras: dict, geometry: dict, texel_xyz: np.ndarray,
                        texel_normal: np.ndarray, texel_size: float,
-                       max_angle: float = np.pi / 4, depth_tolerance: float = 0.003):
+                       max_angle: float = np.pi / 4, depth_tolerance: float = 0.003,
+                       views: "ViewStack | None" = None):
     """The photos as sources at one scale; a generator that yields after each photo.
 
     Parameters
@@ -229,45 +284,37 @@ def source_stack_steps(capture, masks: dict, cameras: dict, geometry: dict, texe
     max_angle : float, radians
         Largest angle between a source texel's normal and the direction to the camera.
     depth_tolerance : float, metres
+    views : ViewStack, optional
+        :func:`view_stack` of the same views and ``max_angle`` (what every scale shares);
+        made here when not given.
 
     Returns
     -------
     SourceStack
     """
-    names = list(masks)
-    height = max(cameras[n].height for n in names)
-    width = max(cameras[n].width for n in names)
+    if views is None:
+        views = view_stack(masks, cameras, geometry, max_angle)
+    names = views.names
     count, texels = len(names), len(texel_xyz)
-    images = np.zeros((count, height, width, 3), np.float32)
-    frames = np.zeros((count, height, width, 6), np.float32)
-    valid = np.zeros((count, height, width), bool)
-    sizes = np.zeros((count, 2), np.int64)
+    images = np.zeros(views.valid.shape + (3,), np.float32)
     in_source = np.zeros((count, texels), bool)
     seen = np.zeros((count, texels), bool)
     facing_texel = np.zeros((count, texels), np.float32)
     photo = np.zeros((count, texels, 3), np.float32)
     projection = np.zeros((count, texels, 2), np.float32)
-    valid_pixels = []
     min_facing = np.cos(max_angle)
     texel_xyz = np.ascontiguousarray(texel_xyz, dtype=np.float64)
     texel_normal = np.ascontiguousarray(texel_normal, dtype=np.float64)
     for i, name in enumerate(names):
         camera, hair_mask = cameras[name], masks[name]
-        h, w = camera.height, camera.width
-        sizes[i] = h, w
+        h, w = views.sizes[i]
         blurred = blurred_photo(capture.view(name).image, texel_size * camera.pixels_per_metre)
         images[i, :h, :w] = blurred
-        seen_here = geometry[name]
-        frames[i, :h, :w] = seen_here.frames
-        facing, depth, head_depth = seen_here.facing, seen_here.depth, seen_here.head_depth
-        front = depth < head_depth
-        valid[i, :h, :w] = front & hair_mask & (facing >= min_facing)
-        rows, cols = np.nonzero(valid[i, :h, :w])
-        valid_pixels.append(np.stack([cols, rows], axis=1).astype(np.int64))
         _texels_in_view(texel_xyz, texel_normal, camera.P, camera.direction,
-                        np.minimum(depth, head_depth), hair_mask, blurred, min_facing,
+                        views.front_depth[i], hair_mask, blurred, min_facing,
                         depth_tolerance, seen[i], in_source[i], facing_texel[i], photo[i],
                         projection[i])
         yield
+    frames, valid, sizes, valid_pixels = views.frames, views.valid, views.sizes, views.valid_pixels
     return SourceStack(names, images, frames, valid, sizes, valid_pixels, in_source, seen,
                        facing_texel, photo, projection)

@@ -1,0 +1,66 @@
+"""The head's cached distance query gives libigl's signed distances to the bit."""
+
+import numpy as np
+import pytest
+
+from hairstudio.head import HeadModel
+from hairstudio.head.distance import MeshDistance, signed_distance
+
+
+@pytest.fixture(scope="module")
+def head():
+    return HeadModel.reference()
+
+
+def query_points(mesh, rng):
+    """Points around the surface, and points exactly on its vertices and edge midpoints
+    (where the sign comes from a vertex's or an edge's pseudonormal)."""
+    near = mesh.vertices[rng.integers(0, mesh.n_vertices, 3000)] + rng.normal(0, 0.004, (3000, 3))
+    edges = 0.5 * (mesh.vertices[mesh.faces[:200, 0]] + mesh.vertices[mesh.faces[:200, 1]])
+    inward = mesh.vertices[:200] - 0.002 * (mesh.vertices[:200] - mesh.vertices.mean(axis=0))
+    return np.vstack([near, mesh.vertices[:200], edges, inward])
+
+
+@pytest.mark.parametrize("part", ["mesh", "body"])
+@pytest.mark.parametrize("bound", [np.inf, 0.003])
+def test_cached_query_is_libigls(head, part, bound):
+    mesh = getattr(head, part)
+    points = query_points(mesh, np.random.default_rng(3))
+    expected, expected_closest = signed_distance(mesh, points, bound)
+    distance, closest = MeshDistance(mesh)(points, bound)
+    np.testing.assert_array_equal(distance, expected)
+    np.testing.assert_array_equal(closest, expected_closest)
+    assert (distance < 0).any() and (distance > 0).any()
+    if np.isfinite(bound):
+        assert np.isnan(distance).any()
+
+
+def test_head_and_body_union_either_way(head, monkeypatch):
+    """nearest_surface gives the same whether it keeps its trees or builds libigl's anew."""
+    import hairstudio.head.model as model
+
+    points = query_points(head.body, np.random.default_rng(4))
+    kept = head.nearest_surface(points, 0.005)
+    monkeypatch.setattr(model, "BOUNDED_SEARCH_POINTS", 0)
+    fresh = head.nearest_surface(points, 0.005)
+    for a, b in zip(kept, fresh):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_head_with_its_trees_and_depths_still_pickles(head):
+    """The window sends the head to its engine process: the caches stay behind."""
+    import pickle
+
+    from hairstudio.core.camera import Camera
+
+    from hairstudio.stages.inputs.projection import occluder_depth
+
+    head.nearest_surface(np.zeros((2, 3)) + 0.1)
+    camera = Camera.standard("front", 800.0, head.centre, 64, 64)
+    depth = occluder_depth(head, camera)
+    assert occluder_depth(head, camera) is depth and not depth.flags.writeable  # kept
+    copy = pickle.loads(pickle.dumps(head))
+    assert copy._distances == {} and len(copy._depths) == 0
+    np.testing.assert_array_equal(occluder_depth(copy, camera), depth)
+    np.testing.assert_array_equal(copy.nearest_surface(np.zeros((2, 3)) + 0.1)[0],
+                                  head.nearest_surface(np.zeros((2, 3)) + 0.1)[0])
