@@ -45,13 +45,17 @@ def view_orientations(capture, masks, iterations: int = 1) -> dict:
     dict of str to (2, H, W) float32
         Zero outside the hair mask; in ``masks``' order.
     """
-    def doubled(name):
-        mask = masks[name]
-        angle, confidence = orientation_in_mask(capture.view(name).image, mask, iterations)
-        weight = np.where(mask, np.clip(confidence, 0.0, 1.0), 0.0).astype(np.float32)
-        return np.stack([weight * np.cos(2 * angle), weight * np.sin(2 * angle)])
+    return dict(zip(masks, each_view_in_parallel(
+        lambda name: doubled_orientation(capture.view(name).image, masks[name], iterations),
+        list(masks))))
 
-    return dict(zip(masks, each_view_in_parallel(doubled, list(masks))))
+
+def doubled_orientation(image: np.ndarray, hair_mask: np.ndarray, iterations: int) -> np.ndarray:
+    """(2, H, W) float32 ``(cos, sin)`` of twice one photo's Gabor angle times its
+    confidence, zero outside ``hair_mask``."""
+    angle, confidence = orientation_in_mask(image, hair_mask, iterations)
+    weight = np.where(hair_mask, np.clip(confidence, 0.0, 1.0), 0.0).astype(np.float32)
+    return np.stack([weight * np.cos(2 * angle), weight * np.sin(2 * angle)])
 
 
 class PhotoOrientation(Stage):
@@ -63,5 +67,12 @@ class PhotoOrientation(Stage):
     background = True
 
     def run(self, inputs, params: PhotoOrientationParams):
-        yield Progress(0.0, f"Gabor orientation of {len(inputs['masks'])} photos")
-        return view_orientations(inputs["capture"], inputs["masks"], params.iterations)
+        capture, masks = inputs["capture"], inputs["masks"]
+        views = {}
+        # A view at a time, with a yield between: on its worker thread a cancel waits for
+        # one photo at most (0.3-0.5 s), not four.
+        for step, name in enumerate(masks):
+            yield Progress(step / len(masks), f"Gabor orientation of the {name} photo")
+            views[name] = doubled_orientation(capture.view(name).image, masks[name],
+                                              params.iterations)
+        return views
