@@ -220,7 +220,12 @@ class Pipeline:
         ``seconds`` are its own work's). A cancel or an error stops the worker at its next
         yield before the run ends.
         """
-        names = self.upstream(target) if target else self.order()
+        # The graph's order, also for a target: a background node then starts where the
+        # graph places it, not just before the node that needs it.
+        names = self.order()
+        if target:
+            needed = set(self.upstream(target))
+            names = [name for name in names if name in needed]
         keys = self.keys()
         results: dict[str, Any] = {}
         background = _BackgroundNodes(should_stop)

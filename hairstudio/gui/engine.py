@@ -182,7 +182,9 @@ class Worker:
         except Cancelled:
             status = "cancelled"
         except Exception as error:  # a stage failed: report it, keep the engine alive
-            failed = next((n for n in plan if n not in finished), None)
+            # A background node still running beside the others is not the one that failed.
+            failed = next((n for n in plan if n not in finished
+                           and not pipeline.nodes[n].stage.background), None)
             message = str(error) if isinstance(error, InputError) else \
                 f"{type(error).__name__}: {error}"
             self.send(("failed", run_id, failed, message, traceback.format_exc()))

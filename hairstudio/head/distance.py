@@ -62,11 +62,13 @@ class MeshDistance:
 
     :func:`signed_distance` rebuilds libigl's tree and pseudonormals on every call (about
     0.1 s for the reference head, however few the points); a head queried a few hundred
-    points at a time, round after round, keeps one of these instead. The sign is libigl's
-    own pseudonormal test (``igl::pseudonormal_test``): the closest point's barycentric
+    points at a time, round after round, keeps one of these instead. The sign is the
+    pseudonormal test (as ``igl::pseudonormal_test``): the closest point's barycentric
     coordinates say whether it lies inside a face, on an edge or at a vertex, and the
     face's normal, the edge's (the mean of its faces') or the vertex's angle-weighted one
-    decides the side.
+    decides the side; the same signs as :func:`signed_distance` on the reference head and
+    bust (``tests/head/test_mesh_distance.py``). Points nearest a zero-area face, which has
+    no barycentric coordinates, are left to libigl itself.
 
     Parameters
     ----------
@@ -113,6 +115,12 @@ class MeshDistance:
             corner = np.argmax(~on_zero[vertex], axis=1)
             normals[vertex] = self.vertex_normals[self.faces[face[vertex], corner]]
         side = np.where(((points - closest) * normals).sum(axis=1) >= 0, 1.0, -1.0)
+        # A zero-area face has no barycentric coordinates: libigl's own test decides there.
+        degenerate = np.flatnonzero(~np.isfinite(bary).all(axis=1))
+        if len(degenerate):
+            exact, _, _, _ = igl.signed_distance(points[degenerate], self.vertices, self.faces,
+                                                 _PSEUDONORMAL)
+            side[degenerate] = np.where(exact >= 0, 1.0, -1.0)
         distance = side * np.sqrt(squared)
         far = ~(np.abs(distance) <= bound)
         distance[far] = np.nan

@@ -64,3 +64,21 @@ def test_a_head_with_its_trees_and_depths_still_pickles(head):
     np.testing.assert_array_equal(occluder_depth(copy, camera), depth)
     np.testing.assert_array_equal(copy.nearest_surface(np.zeros((2, 3)) + 0.1)[0],
                                   head.nearest_surface(np.zeros((2, 3)) + 0.1)[0])
+
+
+def test_a_zero_area_face_gets_libigls_sign():
+    """A closed tetrahedron with one edge split by a collinear (zero-area) triangle."""
+    from hairstudio.core.mesh import TriangleMesh
+
+    a, b, c, d = np.eye(3)[0], np.eye(3)[1], np.eye(3)[2], np.zeros(3)
+    m = 0.5 * (a + b)  # on the edge a-b
+    vertices = np.array([a, b, c, d, m])
+    # Faces of the tetrahedron (outward), the a-b edge split at m, and the sliver a-m-b.
+    faces = np.array([[0, 4, 2], [4, 1, 2], [0, 3, 4], [4, 3, 1], [0, 2, 3], [1, 3, 2], [0, 4, 1]])
+    mesh = TriangleMesh(vertices, faces)
+    rng = np.random.default_rng(7)
+    points = rng.uniform(-0.3, 1.2, (2000, 3))
+    expected, _ = signed_distance(mesh, points)
+    got, _ = MeshDistance(mesh)(points)
+    np.testing.assert_array_equal(np.sign(got), np.sign(expected))
+    np.testing.assert_allclose(np.abs(got), np.abs(expected), atol=1e-12)
