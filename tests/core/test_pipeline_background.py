@@ -9,6 +9,7 @@ import pytest
 from hairstudio.core.errors import Cancelled
 from hairstudio.core.pipeline import Pipeline, drain
 from hairstudio.core.stage import Progress, Stage
+from generators import run_to_end
 
 
 @dataclass(frozen=True)
@@ -75,15 +76,8 @@ def pipeline_with(background_params=SlowParams(), foreground_seconds=0.3):
 
 def test_a_background_node_runs_beside_the_next_node_and_gives_the_same_result():
     pipeline, slow, fore = pipeline_with()
-    events = []
-    run = pipeline.run()
     started = time.perf_counter()
-    while True:
-        try:
-            events.append(next(run))
-        except StopIteration as finished:
-            results = finished.value
-            break
+    events, results = run_to_end(pipeline.run())
     wall = time.perf_counter() - started
     assert results == {"slow": 2, "fore": 2, "sum": 4}
     assert slow.thread != threading.current_thread().name

@@ -9,6 +9,7 @@ from hairstudio.stages.graph import GRAPH
 from hairstudio.stages.orientation.photo_orientation import (PhotoOrientation,
                                                              PhotoOrientationParams,
                                                              view_orientations)
+from generators import run_to_end
 
 
 def striped_capture(size=96):
@@ -28,14 +29,8 @@ def test_each_view_gets_its_doubled_angle_and_nothing_outside_the_mask():
     capture = striped_capture()
     masks = {view.name: view.hair_mask for view in capture.views}
     stage = PhotoOrientation()
-    run = stage.run({"capture": capture, "masks": masks}, PhotoOrientationParams())
-    progress = []
-    while True:
-        try:
-            progress.append(next(run))
-        except StopIteration as finished:
-            views = finished.value
-            break
+    progress, views = run_to_end(stage.run({"capture": capture, "masks": masks},
+                                           PhotoOrientationParams()))
     assert len(progress) == len(masks)  # a yield per view: a cancel waits for one at most
     for name, expected in (("front", 0.0), ("back", np.pi / 4)):
         cos2, sin2 = views[name]
