@@ -19,6 +19,10 @@ strand's elsewhere; nothing when a helix explains the photos no better than stra
 strands. The curl fades out toward the hair's front, where a curl a few millimetres off the
 photo's costs more orientation error than it gains in strand accuracy.
 
+``photo_align`` (``paper``): last, the strands each input view sees are turned along that
+photo's orientation, as little as they can (:mod:`hairstudio.stages.strands.photo_align`):
+the field and the fill leave them a few degrees off it.
+
 ``enabled=False`` (``--no-refine``) passes the strands through unchanged.
 """
 
@@ -34,6 +38,7 @@ from hairstudio.core.strands import Strands
 from hairstudio.stages.orientation.photo_orientation import view_orientations
 from hairstudio.stages.strands.field import FIELD_METHODS
 from hairstudio.stages.strands.helix import helix_detail_kernel, pitch_grid
+from hairstudio.stages.strands.photo_align import align_to_photos
 from hairstudio.stages.strands.photo_curls import (apply_curls, depth_below_front, fit_curls,
                                                     front_depths, orientation_coherence,
                                                     shell_cameras)
@@ -114,6 +119,38 @@ class RefineParams:
         0.205 / 0.740 with the input views' fronts only, 0.003 28.5 / 0.202 / 0.728,
         0.006 27.8 / 0.201 / 0.716; the curls' phases are not where the photos' are to a
         millimetre, and a front-most curl off the photo's costs orientation.
+    photo_align : bool, default: True
+        ``paper``: turn what the input views see along the photos' orientation
+        (:mod:`hairstudio.stages.strands.photo_align`). Issue 13's nine cases at
+        ``preview``, means without / with: orientation error 16.97 / 15.86 degrees in the
+        input views, 17.49 / 16.80 held out; F1 at 2 mm 0.479 / 0.492, at 4 mm 0.823 /
+        0.835; IoUs within 0.001.
+    align_scale : float, default: 0.003
+        Standard deviation of the Gaussian the photo's orientation is averaged over,
+        metres (the Gabor angle of a single pixel is noisy: on the curly case 27.5 degrees
+        from the truth's drawn orientation, averaged over 3 mm 19.6).
+    align_stiffness : float, default: 1e-4
+        Cost of moving a vertex, per square millimetre (a tether to the strands as grown:
+        it holds a 16 cm strand's tip within about a centimetre; 1e-5 lost 0.016 held-out
+        IoU on the curly case).
+    align_outward_stiffness : float, default: 0.003
+        Extra cost of moving along the direction away from the head, per square
+        millimetre: between two input views a strand pushed out of the hair's layer
+        leaves no view's silhouette, and the held-out views see it (short hair: held-out
+        IoU 0.907 without the alignment, 0.886 with it and no such cost, 0.904 with it).
+    align_bend : float, default: 0.01
+        Cost of the displacement's second difference along the strand, per square
+        millimetre (0.001 and 0.1 both did worse on the bun).
+    align_depth_tolerance : float, default: 0.003
+        A vertex counts as seen in a view where it lies at most this far behind the
+        strands' front there, metres.
+    align_iterations : int, default: 2
+        Linearised solves; visibility and the photo's samples are taken again each time
+        (the nine cases' mean errors: 1 solve 16.01 / 16.86 degrees, 2 15.86 / 16.80, 4
+        15.80 / 16.76; each costs about 0.25 s at ``preview``).
+    align_min_cos : float, default: 0.5
+        A segment more than 60 degrees off the photo's orientation is left alone there (the
+        photo likely shows another strand).
     """
 
     enabled: bool = True
@@ -142,6 +179,14 @@ class RefineParams:
     curl_depth_tolerance: float = 0.002
     curl_front_margin: float = 0.006
     curl_front_fade: float = 0.006
+    photo_align: bool = True
+    align_scale: float = 0.003
+    align_stiffness: float = 1e-4
+    align_outward_stiffness: float = 0.003
+    align_bend: float = 0.01
+    align_depth_tolerance: float = 0.003
+    align_iterations: int = 2
+    align_min_cos: float = 0.5
 
 
 def smooth_strands(strands: Strands, passes: int, head, head_margin: float) -> Strands:
@@ -233,11 +278,7 @@ def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: R
                     0.0, 1.0)
     moved = push_off_head(apply_curls(strands, fit, head, params.curl_fade, scale), head,
                           params.head_margin)
-    moved = Strands(moved.astype(np.float32), strands.offsets.copy())
-    split = len(hair.guides)
-    offsets = moved.offsets
-    guides = Strands(moved.points[:offsets[split]].copy(), offsets[:split + 1].copy())
-    filled = Strands(moved.points[offsets[split]:].copy(), offsets[split:] - offsets[split])
+    guides, filled = split_hair(hair, Strands(moved.astype(np.float32), strands.offsets.copy()))
     return guides, filled, stats
 
 
@@ -259,20 +300,44 @@ def refine_hair(hair: SkinnedHair, field, head, params: RefineParams, capture=No
     filled = skin_strands(guides, hair.binding, head, params.head_margin, field.occupancy,
                           params.pull_level)
     refined = hair.with_guides(guides, filled, stats)
-    if params.photo_curls and capture is not None and masks and cameras:
+    photos = capture is not None and masks and cameras
+    if photos and (params.photo_curls or params.photo_align) and views is None:
+        views = view_orientations(capture, masks)
+    if params.photo_curls and photos:
         yield Progress(0.7, "fitting curls to the photos' orientation")
         guides, filled, curl_stats = curl_from_photos(refined, capture, masks, cameras, head,
                                                       params, views)
         stats.update(curl_stats)
         if guides is not None:
             refined = hair.with_guides(guides, filled, stats)
+    if params.photo_align and photos:
+        yield Progress(0.85, "turning the strands the photos see along their orientation")
+        points, align_stats = align_to_photos(
+            refined.strands, views, cameras, head, params.align_scale, params.align_stiffness,
+            params.align_outward_stiffness, params.align_bend, params.align_depth_tolerance, params.align_iterations,
+            params.align_min_cos)
+        points = push_off_head(points, head, params.head_margin)
+        stats.update(align_stats)
+        guides, filled = split_hair(refined, Strands(points.astype(np.float32),
+                                                     refined.strands.offsets.copy()))
+        refined = hair.with_guides(guides, filled, stats)
     return refined
+
+
+def split_hair(hair: SkinnedHair, strands: Strands) -> tuple[Strands, Strands]:
+    """``strands`` (as ``hair.strands``: the guides, then the fill) split into guides
+    and fill."""
+    split = len(hair.guides)
+    offsets = strands.offsets
+    guides = Strands(strands.points[:offsets[split]].copy(), offsets[:split + 1].copy())
+    filled = Strands(strands.points[offsets[split]:].copy(), offsets[split:] - offsets[split])
+    return guides, filled
 
 
 class Refine(Stage):
     """Strand detail: piecewise helices (``paper``) or smoothing (``simple``)."""
 
-    name, version = "refine", 6
+    name, version = "refine", 7
     inputs = ("strands", "field", "head", "capture", "masks", "cameras", "photo_orientation")
     Params = RefineParams
 
