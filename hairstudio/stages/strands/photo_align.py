@@ -61,7 +61,8 @@ def smoothed_orientation(view: np.ndarray, sigma_px: float) -> tuple[np.ndarray,
     blurred_confidence = cv2.GaussianBlur(np.hypot(cos2, sin2), (0, 0), sigma_px)
     length = np.hypot(blurred_cos, blurred_sin)
     weight = length * length / np.maximum(blurred_confidence, 1e-6)
-    return (0.5 * np.arctan2(blurred_sin, blurred_cos)).astype(np.float32), weight.astype(np.float32)
+    angle = 0.5 * np.arctan2(blurred_sin, blurred_cos)
+    return angle.astype(np.float32), weight.astype(np.float32)
 
 
 #: Half bandwidth of one strand's normal equations (coordinates interleaved per vertex):
@@ -194,7 +195,9 @@ def _align_strands(current, rest, offsets, visible, P, angle, weight, outward, s
                 c = (normal_u * du + normal_v * dv) / length
                 for d in range(3):
                     g[d] = (normal_u * P[v, 0, d] + normal_v * P[v, 1, d]) / (1000.0 * length)
-                    c -= g[d] * 1000.0 * ((current[b, d] - rest[b, d]) - (current[a, d] - rest[a, d]))
+                    moved_b = current[b, d] - rest[b, d]
+                    moved_a = current[a, d] - rest[a, d]
+                    c -= g[d] * 1000.0 * (moved_b - moved_a)
                 used[f] += 1
                 for p in range(3):
                     rhs[3 * i + p] -= w * g[p] * c

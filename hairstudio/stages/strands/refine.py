@@ -276,8 +276,8 @@ def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: R
     below = depth_below_front(strands, around, front_depths(strands, around, head))
     scale = np.clip((below - params.curl_front_margin) / max(params.curl_front_fade, 1e-9),
                     0.0, 1.0)
-    moved = push_off_head(apply_curls(strands, fit, head, params.curl_fade, scale), head,
-                          params.head_margin)
+    moved = off_head_from_roots(apply_curls(strands, fit, head, params.curl_fade, scale),
+                                strands, head, params.head_margin)
     guides, filled = split_hair(hair, Strands(moved.astype(np.float32), strands.offsets.copy()))
     return guides, filled, stats
 
@@ -314,14 +314,23 @@ def refine_hair(hair: SkinnedHair, field, head, params: RefineParams, capture=No
         yield Progress(0.85, "turning the strands the photos see along their orientation")
         points, align_stats = align_to_photos(
             refined.strands, views, cameras, head, params.align_scale, params.align_stiffness,
-            params.align_outward_stiffness, params.align_bend, params.align_depth_tolerance, params.align_iterations,
-            params.align_min_cos)
-        points = push_off_head(points, head, params.head_margin)
+            params.align_outward_stiffness, params.align_bend, params.align_depth_tolerance,
+            params.align_iterations, params.align_min_cos)
+        points = off_head_from_roots(points, refined.strands, head, params.head_margin)
         stats.update(align_stats)
         guides, filled = split_hair(refined, Strands(points.astype(np.float32),
                                                      refined.strands.offsets.copy()))
         refined = hair.with_guides(guides, filled, stats)
     return refined
+
+
+def off_head_from_roots(points: np.ndarray, strands: Strands, head, margin: float) -> np.ndarray:
+    """(M, 3) float64 ``points`` (the vertices of ``strands`` moved) pushed ``margin``
+    (metres) off the head, except the roots, which stay where ``strands`` has them."""
+    moved = push_off_head(points, head, margin)
+    roots = strands.offsets[:-1][strands.counts > 0]
+    moved[roots] = strands.points[roots]
+    return moved
 
 
 def split_hair(hair: SkinnedHair, strands: Strands) -> tuple[Strands, Strands]:

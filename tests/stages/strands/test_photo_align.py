@@ -12,6 +12,7 @@ import numpy as np
 
 from hairstudio.core.strands import Strands
 from hairstudio.stages.strands.photo_align import align_to_photos, smoothed_orientation
+from hairstudio.stages.strands.refine import off_head_from_roots
 from strand_views import agreement, cameras_for, orientation_maps
 
 ALIGN = dict(scale=0.003, stiffness=1e-4, outward_stiffness=0.003, bend=0.01, depth_tolerance=0.003,
@@ -62,7 +63,8 @@ def test_the_tether_holds_a_long_swing_back(head, straight):
     loose, _ = align_to_photos(straight, maps, cameras, head, **{**ALIGN, "stiffness": 1e-6})
     tight, _ = align_to_photos(straight, maps, cameras, head, **ALIGN)
     rest = straight.points.astype(np.float64)
-    assert np.linalg.norm(tight - rest, axis=1).mean() < 0.5 * np.linalg.norm(loose - rest, axis=1).mean()
+    moved = [np.linalg.norm(points - rest, axis=1).mean() for points in (tight, loose)]
+    assert moved[0] < 0.5 * moved[1], moved
 
 
 def test_strands_that_agree_stay(head, straight):
@@ -77,3 +79,15 @@ def test_no_views_no_change(head, straight):
     points, stats = align_to_photos(straight, {}, {}, head, **ALIGN)
     assert stats == {"align_constraints": 0, "align_mean_mm": 0.0}
     assert np.array_equal(points, straight.points.astype(np.float64))
+
+
+def test_refine_pushes_moved_vertices_off_the_head_but_keeps_the_roots(head, straight):
+    # Every vertex pulled 1 mm toward the head's centre: the roots (on the scalp) would be
+    # pushed 1.5 mm out with the rest (a kink at every root, fixed in session 13).
+    inward = straight.points - 0.001 * (straight.points - head.centre) / np.linalg.norm(
+        straight.points - head.centre, axis=1, keepdims=True)
+    moved = off_head_from_roots(inward.astype(np.float64), straight, head, 0.0015)
+    roots = straight.offsets[:-1]
+    assert np.array_equal(moved[roots], straight.points[roots].astype(np.float64))
+    distance = head.signed_distance_volume().sample(np.delete(moved, roots, axis=0), fill=1.0)
+    assert distance.min() > 0.0014
