@@ -122,13 +122,15 @@ class RefineParams:
     photo_align : bool, default: True
         ``paper``: turn what the input views see along the photos' orientation
         (:mod:`hairstudio.stages.strands.photo_align`). Issue 13's nine cases at
-        ``preview``, means without / with: orientation error 16.97 / 15.86 degrees in the
-        input views, 17.49 / 16.80 held out; F1 at 2 mm 0.479 / 0.492, at 4 mm 0.823 /
-        0.835; IoUs within 0.001.
-    align_scale : float, default: 0.003
+        ``preview``, means without / with: orientation error 16.96 / 15.76 degrees in the
+        input views, 17.48 / 16.66 held out; F1 at 2 mm 0.479 / 0.489, at 4 mm 0.823 /
+        0.833; IoUs within 0.001.
+    align_scale : float, default: 0.006
         Standard deviation of the Gaussian the photo's orientation is averaged over,
-        metres (the Gabor angle of a single pixel is noisy: on the curly case 27.5 degrees
-        from the truth's drawn orientation, averaged over 3 mm 19.6).
+        metres. The Gabor angle of a single pixel is noisy (the curly case's back view:
+        27.5 degrees from the truth's drawn orientation, averaged over 2 mm 19.6). At
+        ``full`` 3 mm added 0.2 degrees of held-out error on short hair, 6 mm none; at
+        ``preview`` 6 mm against 3: mean errors 15.76 / 16.66 against 15.81 / 16.76.
     align_stiffness : float, default: 1e-4
         Cost of moving a vertex, per square millimetre (a tether to the strands as grown:
         it holds a 16 cm strand's tip within about a centimetre; 1e-5 lost 0.016 held-out
@@ -180,7 +182,7 @@ class RefineParams:
     curl_front_margin: float = 0.006
     curl_front_fade: float = 0.006
     photo_align: bool = True
-    align_scale: float = 0.003
+    align_scale: float = 0.006
     align_stiffness: float = 1e-4
     align_outward_stiffness: float = 0.003
     align_bend: float = 0.01

@@ -15,7 +15,7 @@ from hairstudio.stages.strands.photo_align import align_to_photos, smoothed_orie
 from hairstudio.stages.strands.refine import off_head_from_roots
 from strand_views import agreement, cameras_for, orientation_maps
 
-ALIGN = dict(scale=0.003, stiffness=1e-4, outward_stiffness=0.003, bend=0.01, depth_tolerance=0.003,
+ALIGN = dict(scale=0.006, stiffness=1e-4, outward_stiffness=0.003, bend=0.01, depth_tolerance=0.003,
              iterations=2)
 
 
