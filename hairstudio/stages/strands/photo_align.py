@@ -19,8 +19,8 @@ orientation (its Gabor angle averaged over ``scale`` with its confidence,
 :func:`smoothed_orientation`) and ``w`` that average's confidence. A segment counts as seen
 where both its ends lie at most a tolerance behind the strands' front in that view. The
 root stays put. The energy is linearised at the current strands and solved strand by
-strand (a band matrix, :func:`_align_strands`); visibility and the photo's samples are
-taken again at the moved strands each iteration. Where two views see a strand, their
+strand (a band matrix, :func:`_align_strands`); the front, visibility and the photo's
+samples are taken again at the moved strands each iteration. Where two views see a strand, their
 constraints lie in different image planes and fix its 3D direction between them.
 """
 
@@ -33,7 +33,8 @@ import numpy as np
 from numba import njit, prange
 
 from hairstudio.core.strands import Strands
-from hairstudio.stages.strands.photo_curls import front_depths, near_front
+from hairstudio.render import render_strands_depth
+from hairstudio.stages.inputs.projection import occluder_depth
 
 
 def smoothed_orientation(view: np.ndarray, sigma_px: float) -> tuple[np.ndarray, np.ndarray]:
@@ -106,6 +107,51 @@ def _solve_band(band, rhs, n):
 
 
 @njit(cache=True, parallel=True)
+def _near_front(points, P, directions, sizes, front, tolerance, visible):
+    """Vertices at most ``tolerance`` (metres) behind ``front`` in each view.
+
+    Parameters
+    ----------
+    points : (M, 3) float64, metres
+    P : (V, 2, 4) float64
+    directions : (V, 3) float64
+        The views' directions (depth grows along them).
+    sizes : (V, 2) int64
+        Each view's width and height, pixels.
+    front : (V, H, W) float32
+        The front-most depth in each view (padded beyond a smaller view), metres.
+    tolerance : float
+    visible : (V, M) bool, out
+    """
+    V = P.shape[0]
+    for m in prange(points.shape[0]):
+        x, y, z = points[m, 0], points[m, 1], points[m, 2]
+        for v in range(V):
+            u = P[v, 0, 0] * x + P[v, 0, 1] * y + P[v, 0, 2] * z + P[v, 0, 3]
+            w = P[v, 1, 0] * x + P[v, 1, 1] * y + P[v, 1, 2] * z + P[v, 1, 3]
+            if not (u >= 0.0 and w >= 0.0 and u < sizes[v, 0] - 1 and w < sizes[v, 1] - 1):
+                visible[v, m] = False
+                continue
+            depth = directions[v, 0] * x + directions[v, 1] * y + directions[v, 2] * z
+            visible[v, m] = depth <= front[v, int(w + 0.5), int(u + 0.5)] + tolerance
+
+
+@njit(cache=True)
+def _seen_strands(visible, offsets, seen):
+    """``seen[f]``: some segment of strand ``f`` has both ends visible in one view."""
+    V = visible.shape[0]
+    for f in range(offsets.shape[0] - 1):
+        seen[f] = False
+        for i in range(offsets[f], offsets[f + 1] - 1):
+            for v in range(V):
+                if visible[v, i] and visible[v, i + 1]:
+                    seen[f] = True
+                    break
+            if seen[f]:
+                break
+
+
+@njit(cache=True, parallel=True)
 def _align_strands(current, rest, offsets, visible, P, angle, weight, outward, stiffness,
                    outward_stiffness, bend, min_cos, moved, used):
     """One linearised solve of the alignment energy (module docstring), strand by strand.
@@ -140,10 +186,18 @@ def _align_strands(current, rest, offsets, visible, P, angle, weight, outward, s
     for f in prange(F):
         start, stop = offsets[f], offsets[f + 1]
         n = stop - start - 1  # unknowns: every vertex but the root, 3 coordinates each
-        moved[start] = rest[start]
         used[f] = 0
-        if n <= 0:
+        seen = False
+        for i in range(start, stop - 1):
+            for v in range(V):
+                seen = seen or (visible[v, i] and visible[v, i + 1])
+        if n <= 0 or not seen:
+            # Without a photo term the tether alone holds the strand where it grew.
+            for k in range(start, stop):
+                for d in range(3):
+                    moved[k, d] = rest[k, d]
             continue
+        moved[start] = rest[start]
         band = np.zeros((3 * n, BAND + 1))
         rhs = np.zeros(3 * n)
         for k in range(n):
@@ -217,6 +271,13 @@ def _align_strands(current, rest, offsets, visible, P, angle, weight, outward, s
                 moved[start + 1 + k, d] = rest[start + 1 + k, d] + rhs[3 * k + d] / 1000.0
 
 
+def front_depth(strands: Strands, camera, head) -> np.ndarray:
+    """(H, W) float32 depth of the front-most strand or head surface, metres (+inf
+    where neither is)."""
+    return np.minimum(render_strands_depth(strands, camera, 3.0),
+                      occluder_depth(head, camera)).astype(np.float32)
+
+
 def align_to_photos(strands: Strands, views: dict, cameras: dict, head, scale: float,
                     stiffness: float, outward_stiffness: float, bend: float,
                     depth_tolerance: float, iterations: int, min_cos: float = 0.5):
@@ -262,14 +323,29 @@ def align_to_photos(strands: Strands, views: dict, cameras: dict, head, scale: f
         angle[v, :a.shape[0], :a.shape[1]] = a
         weight[v, :w.shape[0], :w.shape[1]] = w
     P = np.stack([cameras[name].P for name in names]).astype(np.float64)
+    directions = np.stack([cameras[name].direction for name in names]).astype(np.float64)
+    sizes = np.array([(cameras[name].width, cameras[name].height) for name in names], np.int64)
     offsets = strands.offsets.astype(np.int64)
-    outward = head.signed_distance_volume().gradient_direction(rest, head.centre)
+    front = np.full((len(names), max(sizes[:, 1]), max(sizes[:, 0])), np.inf, np.float32)
+    visible = np.zeros((len(names), len(rest)), dtype=bool)
+    seen = np.zeros(len(strands), dtype=bool)
+    # The direction away from the head, only where a strand moves (the others keep zeros).
+    outward = np.zeros_like(rest)
+    has_outward = np.zeros(len(strands), dtype=bool)
+    distance = head.signed_distance_volume()
     current = rest.copy()
     used = np.zeros(len(strands), np.int64)
     for _ in range(iterations):
         moved_strands = Strands(current.astype(np.float32), strands.offsets)
-        front = front_depths(moved_strands, chosen, head)
-        visible = near_front(moved_strands, chosen, front, depth_tolerance)
+        for v, name in enumerate(names):
+            depth = front_depth(moved_strands, cameras[name], head)
+            front[v, :depth.shape[0], :depth.shape[1]] = depth
+        _near_front(current, P, directions, sizes, front, depth_tolerance, visible)
+        _seen_strands(visible, offsets, seen)
+        new = np.repeat(seen & ~has_outward, strands.counts)
+        if new.any():
+            outward[new] = distance.gradient_direction(rest[new], head.centre)
+            has_outward |= seen
         moved = np.empty_like(rest)
         _align_strands(current, rest, offsets, visible, P, angle, weight, outward, stiffness,
                        outward_stiffness, bend, min_cos, moved, used)
