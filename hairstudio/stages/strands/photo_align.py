@@ -309,11 +309,14 @@ def align_to_photos(strands: Strands, views: dict, cameras: dict, head, scale: f
         ``align_constraints`` (segment-view pairs in the last solve) and
         ``align_mean_mm`` (mean vertex displacement).
     """
+    if stiffness <= 0:
+        # The bend term does not hold a displacement growing along the strand, and a view
+        # constrains one direction only: without a tether the system is singular.
+        raise ValueError(f"the alignment's stiffness must be positive, not {stiffness}")
     names = [name for name in views if name in cameras]
     rest = strands.points.astype(np.float64)
     if not names or strands.n_points == 0 or iterations <= 0:
         return rest, {"align_constraints": 0, "align_mean_mm": 0.0}
-    chosen = {name: cameras[name] for name in names}
     height = max(views[name].shape[1] for name in names)
     width = max(views[name].shape[2] for name in names)
     angle = np.zeros((len(names), height, width), np.float32)

@@ -148,8 +148,9 @@ class RefineParams:
         strands' front there, metres.
     align_iterations : int, default: 2
         Linearised solves; visibility and the photo's samples are taken again each time
-        (the nine cases' mean errors: 1 solve 16.01 / 16.86 degrees, 2 15.86 / 16.80, 4
-        15.80 / 16.76; each costs about 0.25 s at ``preview``).
+        (the nine cases' mean errors, averaging the photo over 3 mm: 1 solve 16.01 / 16.86
+        degrees, 2 15.86 / 16.80, 4 15.80 / 16.76; each costs about 0.25 s at
+        ``preview``).
     align_min_cos : float, default: 0.5
         A segment more than 60 degrees off the photo's orientation is left alone there (the
         photo likely shows another strand).
@@ -286,8 +287,9 @@ def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: R
 
 def refine_hair(hair: SkinnedHair, field, head, params: RefineParams, capture=None, masks=None,
                 cameras=None, views: dict | None = None):
-    """Helix detail on the guides, carried to the fill, then curls from the photos (a
-    generator returning SkinnedHair; ``views`` as :func:`curl_from_photos` takes them)."""
+    """Helix detail on the guides, carried to the fill, then curls from the photos and
+    the alignment to them (a generator returning SkinnedHair; ``views`` as
+    :func:`curl_from_photos` takes them)."""
     if field.normal is None:
         raise ValueError("the paper's refinement needs the normal volume (field method 'paper')")
     yield Progress(0.0, f"fitting piecewise helices to {len(hair.guides)} guides")
@@ -329,7 +331,7 @@ def refine_hair(hair: SkinnedHair, field, head, params: RefineParams, capture=No
 def off_head_from_roots(points: np.ndarray, strands: Strands, head, margin: float) -> np.ndarray:
     """(M, 3) float64 ``points`` (the vertices of ``strands`` moved) pushed ``margin``
     (metres) off the head, except the roots, which stay where ``strands`` has them."""
-    moved = push_off_head(points, head, margin)
+    moved = np.array(push_off_head(points, head, margin), dtype=np.float64)  # a copy
     roots = strands.offsets[:-1][strands.counts > 0]
     moved[roots] = strands.points[roots]
     return moved

@@ -9,6 +9,7 @@ to the strands as grown holds a swing that large mostly back.
 """
 
 import numpy as np
+import pytest
 
 from hairstudio.core.strands import Strands
 from hairstudio.stages.strands.photo_align import align_to_photos, smoothed_orientation
@@ -91,3 +92,10 @@ def test_refine_pushes_moved_vertices_off_the_head_but_keeps_the_roots(head, str
     assert np.array_equal(moved[roots], straight.points[roots].astype(np.float64))
     distance = head.signed_distance_volume().sample(np.delete(moved, roots, axis=0), fill=1.0)
     assert distance.min() > 0.0014
+
+
+def test_no_tether_is_refused(head, straight):
+    cameras = cameras_for(head)
+    with pytest.raises(ValueError, match="stiffness"):
+        align_to_photos(straight, orientation_maps(straight, cameras), cameras, head,
+                        **{**ALIGN, "stiffness": 0.0})
