@@ -30,6 +30,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+from numba import njit, prange
 
 from hairstudio.core.strands import Strands
 from hairstudio.database.model import DatabaseModel
@@ -145,6 +146,18 @@ def _open(path):
     return index, arrays
 
 
+@njit(cache=True, parallel=True)
+def _decode_points(quantized, model_points, lower, step, out):
+    """``out[i] = lower[m] + step[m] * quantized[i]`` (float32, as numpy rounds it: the
+    product, then the sum) for the points ``model_points[m]:model_points[m + 1]`` of each
+    model ``m``, models in parallel."""
+    for m in prange(model_points.shape[0] - 1):
+        for i in range(model_points[m], model_points[m + 1]):
+            for d in range(3):
+                scaled = np.float32(quantized[i, d]) * step[m, d]
+                out[i, d] = scaled + lower[m, d]
+
+
 def read_archive(path) -> tuple[dict, list[DatabaseModel]]:
     """Read an archive written by :func:`write_archive`.
 
@@ -167,14 +180,16 @@ def read_archive(path) -> tuple[dict, list[DatabaseModel]]:
         model_points = np.concatenate([[0], np.cumsum(vertices)])[model_strands]
         quantized, lower, step = data["points"], data["box_lower"], data["box_step"]
         spacing = float(index["spacing"])
+        # All models' points in one parallel pass; each model's strands are a view of it.
+        points = np.empty(quantized.shape, np.float32)
+        _decode_points(np.ascontiguousarray(quantized), model_points.astype(np.int64),
+                       np.ascontiguousarray(lower, np.float32),
+                       np.ascontiguousarray(step, np.float32), points)
         models = []
         for m, entry in enumerate(entries):
             a, b = model_strands[m], model_strands[m + 1]
             offsets = np.concatenate([[0], np.cumsum(vertices[a:b])])
-            points = quantized[model_points[m]:model_points[m + 1]].astype(np.float32)
-            points *= step[m].astype(np.float32)
-            points += lower[m].astype(np.float32)
-            strands = Strands(points, offsets)
+            strands = Strands(points[model_points[m]:model_points[m + 1]], offsets)
             bits = data["occupancy_bits"][data["model_bits"][m]:data["model_bits"][m + 1]]
             packed = PackedOccupancy(bits, tuple(int(n) for n in data["occupancy_shape"][m]),
                                      data["occupancy_origin"][m].copy(), spacing)
