@@ -33,8 +33,7 @@ import numpy as np
 from numba import njit, prange
 
 from hairstudio.core.strands import Strands
-from hairstudio.render import render_strands_depth
-from hairstudio.stages.inputs.projection import occluder_depth
+from hairstudio.stages.strands.photo_curls import front_depth
 
 
 def smoothed_orientation(view: np.ndarray, sigma_px: float) -> tuple[np.ndarray, np.ndarray]:
@@ -152,8 +151,8 @@ def _seen_strands(visible, offsets, seen):
 
 
 @njit(cache=True, parallel=True)
-def _align_strands(current, rest, offsets, visible, P, angle, weight, outward, stiffness,
-                   outward_stiffness, bend, min_cos, moved, used):
+def _align_strands(current, rest, offsets, visible, seen, P, angle, weight, outward,
+                   stiffness, outward_stiffness, bend, min_cos, moved, used):
     """One linearised solve of the alignment energy (module docstring), strand by strand.
 
     Parameters
@@ -164,6 +163,8 @@ def _align_strands(current, rest, offsets, visible, P, angle, weight, outward, s
     offsets : (F + 1,) int64
     visible : (V, M) bool
         Vertices near the front in each view.
+    seen : (F,) bool
+        Strands with a segment seen in some view (:func:`_seen_strands`); only these move.
     P : (V, 2, 4) float64
         The views' affine projections (pixels).
     angle, weight : (V, H, W) float32
@@ -187,11 +188,7 @@ def _align_strands(current, rest, offsets, visible, P, angle, weight, outward, s
         start, stop = offsets[f], offsets[f + 1]
         n = stop - start - 1  # unknowns: every vertex but the root, 3 coordinates each
         used[f] = 0
-        seen = False
-        for i in range(start, stop - 1):
-            for v in range(V):
-                seen = seen or (visible[v, i] and visible[v, i + 1])
-        if n <= 0 or not seen:
+        if n <= 0 or not seen[f]:
             # Without a photo term the tether alone holds the strand where it grew.
             for k in range(start, stop):
                 for d in range(3):
@@ -271,13 +268,6 @@ def _align_strands(current, rest, offsets, visible, P, angle, weight, outward, s
                 moved[start + 1 + k, d] = rest[start + 1 + k, d] + rhs[3 * k + d] / 1000.0
 
 
-def front_depth(strands: Strands, camera, head) -> np.ndarray:
-    """(H, W) float32 depth of the front-most strand or head surface, metres (+inf
-    where neither is)."""
-    return np.minimum(render_strands_depth(strands, camera, 3.0),
-                      occluder_depth(head, camera)).astype(np.float32)
-
-
 def align_to_photos(strands: Strands, views: dict, cameras: dict, head, scale: float,
                     stiffness: float, outward_stiffness: float, bend: float,
                     depth_tolerance: float, iterations: int, min_cos: float = 0.5):
@@ -350,8 +340,8 @@ def align_to_photos(strands: Strands, views: dict, cameras: dict, head, scale: f
             outward[new] = distance.gradient_direction(rest[new], head.centre)
             has_outward |= seen
         moved = np.empty_like(rest)
-        _align_strands(current, rest, offsets, visible, P, angle, weight, outward, stiffness,
-                       outward_stiffness, bend, min_cos, moved, used)
+        _align_strands(current, rest, offsets, visible, seen, P, angle, weight, outward,
+                       stiffness, outward_stiffness, bend, min_cos, moved, used)
         current = moved
     shift = np.linalg.norm(current - rest, axis=1)
     return current, {"align_constraints": int(used.sum()),

@@ -85,12 +85,17 @@ def orientation_coherence(views: dict, masks: dict, cameras: dict, scale: float)
     return total / weight if weight > 0 else 1.0
 
 
+def front_depth(strands: Strands, camera: Camera, head) -> np.ndarray:
+    """(H, W) float32 depth of the front-most strand or head surface in ``camera``'s view,
+    metres, +inf where neither is."""
+    return np.minimum(render_strands_depth(strands, camera, 3.0),
+                      occluder_depth(head, camera)).astype(np.float32)
+
+
 def front_depths(strands: Strands, cameras: dict, head) -> np.ndarray:
-    """(V, H, W) float32 depth of the front-most strand or head surface in each camera's
-    view (in ``cameras``' order; all of one size), metres, +inf where neither is."""
-    return np.stack([np.minimum(render_strands_depth(strands, camera, 3.0),
-                                occluder_depth(head, camera))
-                     for camera in cameras.values()]).astype(np.float32)
+    """(V, H, W) :func:`front_depth` in each camera's view (in ``cameras``' order; all of
+    one size)."""
+    return np.stack([front_depth(strands, camera, head) for camera in cameras.values()])
 
 
 def near_front(strands: Strands, cameras: dict, front: np.ndarray, reach: float) -> np.ndarray:
