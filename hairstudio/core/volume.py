@@ -115,6 +115,12 @@ class Volume:
         """
         points = np.asarray(points, dtype=np.float64)
         step = self.spacing
+        values = self.values
+        if values.ndim == 3 and values.dtype.kind == "f" and values.flags.c_contiguous:
+            # One parallel pass (the strands' hot path), the same arithmetic as below.
+            return _gradient_direction(values[..., None], np.ascontiguousarray(points).reshape(-1, 3),
+                                       np.asarray(self.origin, np.float64), float(step),
+                                       np.asarray(centre, dtype=np.float64))
         gradient = np.stack([self.sample(points + step * axis, fill=1.0)
                              - self.sample(points - step * axis, fill=1.0)
                              for axis in np.eye(3)], axis=1) / (2.0 * step)
@@ -124,30 +130,73 @@ class Volume:
         return np.where(length > 0.1, gradient / np.maximum(length, 1e-12), away)
 
 
+@njit(cache=True, inline="always")
+def trilinear_into(values, origin, spacing, fill, px, py, pz, out, row):
+    """``out[row, :]``: the trilinear sample of (NX, NY, NZ, C) ``values`` at one world point
+    ``(px, py, pz)``, ``fill`` outside the voxel centres' box (for numba callers)."""
+    nx, ny, nz, channels = values.shape
+    x = (px - origin[0]) / spacing
+    y = (py - origin[1]) / spacing
+    z = (pz - origin[2]) / spacing
+    if not (0.0 <= x <= nx - 1 and 0.0 <= y <= ny - 1 and 0.0 <= z <= nz - 1):
+        for c in range(channels):
+            out[row, c] = fill
+        return
+    # The cell's lower corner; on the last voxel centre, the cell below it.
+    x0 = min(int(np.floor(x)), max(nx - 2, 0))
+    y0 = min(int(np.floor(y)), max(ny - 2, 0))
+    z0 = min(int(np.floor(z)), max(nz - 2, 0))
+    tx, ty, tz = x - x0, y - y0, z - z0
+    x1, y1, z1 = min(x0 + 1, nx - 1), min(y0 + 1, ny - 1), min(z0 + 1, nz - 1)
+    for c in range(channels):
+        low = ((1.0 - ty) * ((1.0 - tx) * values[x0, y0, z0, c] + tx * values[x1, y0, z0, c])
+               + ty * ((1.0 - tx) * values[x0, y1, z0, c] + tx * values[x1, y1, z0, c]))
+        high = ((1.0 - ty) * ((1.0 - tx) * values[x0, y0, z1, c] + tx * values[x1, y0, z1, c])
+                + ty * ((1.0 - tx) * values[x0, y1, z1, c] + tx * values[x1, y1, z1, c]))
+        out[row, c] = (1.0 - tz) * low + tz * high
+
+
 @njit(cache=True, parallel=True)
 def _trilinear(values, points, origin, spacing, fill):
     """(N, C) trilinear samples of (NX, NY, NZ, C) ``values`` at (N, 3) world points;
     ``fill`` where a point lies outside the voxel centres' box."""
-    nx, ny, nz, channels = values.shape
-    out = np.empty((points.shape[0], channels))
+    out = np.empty((points.shape[0], values.shape[3]))
     for i in prange(points.shape[0]):
-        x = (points[i, 0] - origin[0]) / spacing
-        y = (points[i, 1] - origin[1]) / spacing
-        z = (points[i, 2] - origin[2]) / spacing
-        if not (0.0 <= x <= nx - 1 and 0.0 <= y <= ny - 1 and 0.0 <= z <= nz - 1):
-            for c in range(channels):
-                out[i, c] = fill
-            continue
-        # The cell's lower corner; on the last voxel centre, the cell below it.
-        x0 = min(int(np.floor(x)), max(nx - 2, 0))
-        y0 = min(int(np.floor(y)), max(ny - 2, 0))
-        z0 = min(int(np.floor(z)), max(nz - 2, 0))
-        tx, ty, tz = x - x0, y - y0, z - z0
-        x1, y1, z1 = min(x0 + 1, nx - 1), min(y0 + 1, ny - 1), min(z0 + 1, nz - 1)
-        for c in range(channels):
-            low = ((1.0 - ty) * ((1.0 - tx) * values[x0, y0, z0, c] + tx * values[x1, y0, z0, c])
-                   + ty * ((1.0 - tx) * values[x0, y1, z0, c] + tx * values[x1, y1, z0, c]))
-            high = ((1.0 - ty) * ((1.0 - tx) * values[x0, y0, z1, c] + tx * values[x1, y0, z1, c])
-                    + ty * ((1.0 - tx) * values[x0, y1, z1, c] + tx * values[x1, y1, z1, c]))
-            out[i, c] = (1.0 - tz) * low + tz * high
+        trilinear_into(values, origin, spacing, fill, points[i, 0], points[i, 1], points[i, 2],
+                       out, i)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _gradient_direction(values, points, origin, spacing, centre):
+    """:meth:`Volume.gradient_direction` of an (NX, NY, NZ, 1) scalar volume at (N, 3)
+    world points: central differences one voxel apart (1 outside the grid), else away
+    from ``centre``."""
+    out = np.empty((points.shape[0], 3))
+    for i in prange(points.shape[0]):
+        sample = np.empty((2, 1))
+        gradient = np.empty(3)
+        for axis in range(3):
+            qx, qy, qz = points[i, 0], points[i, 1], points[i, 2]
+            # ``points + step * axis`` adds exactly 0.0 to the other coordinates.
+            if axis == 0:
+                trilinear_into(values, origin, spacing, 1.0, qx + spacing, qy + 0.0, qz + 0.0, sample, 0)
+                trilinear_into(values, origin, spacing, 1.0, qx - spacing, qy - 0.0, qz - 0.0, sample, 1)
+            elif axis == 1:
+                trilinear_into(values, origin, spacing, 1.0, qx + 0.0, qy + spacing, qz + 0.0, sample, 0)
+                trilinear_into(values, origin, spacing, 1.0, qx - 0.0, qy - spacing, qz - 0.0, sample, 1)
+            else:
+                trilinear_into(values, origin, spacing, 1.0, qx + 0.0, qy + 0.0, qz + spacing, sample, 0)
+                trilinear_into(values, origin, spacing, 1.0, qx - 0.0, qy - 0.0, qz - spacing, sample, 1)
+            gradient[axis] = (sample[0, 0] - sample[1, 0]) / (2.0 * spacing)
+        length = np.sqrt(gradient[0] * gradient[0] + gradient[1] * gradient[1]
+                         + gradient[2] * gradient[2])
+        if length > 0.1:
+            scale = max(length, 1e-12)
+            for axis in range(3):
+                out[i, axis] = gradient[axis] / scale
+        else:
+            ax, ay, az = points[i, 0] - centre[0], points[i, 1] - centre[1], points[i, 2] - centre[2]
+            away = max(np.sqrt(ax * ax + ay * ay + az * az), 1e-12)
+            out[i, 0], out[i, 1], out[i, 2] = ax / away, ay / away, az / away
     return out

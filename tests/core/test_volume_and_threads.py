@@ -38,6 +38,33 @@ def test_trilinear_sampling_is_scipys(shape):
     assert (got == -3.0).any() and (got != -3.0).any()
 
 
+def test_gradient_direction_kernel_is_the_numpy_differences_bit_for_bit():
+    # A distance-like volume (|x - c|, its gradient vanishing at c), with points inside,
+    # outside the grid and at the centre, where the direction away from ``centre`` is used.
+    axis = np.arange(24) * 0.005
+    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1)
+    middle = np.array([0.06, 0.05, 0.055])
+    values = np.linalg.norm(grid - middle, axis=-1).astype(np.float32)
+    volume = Volume(values, np.zeros(3), 0.005)
+    rng = np.random.default_rng(4)
+    points = rng.uniform(-0.02, 0.14, (5000, 3))
+    points[:10] = middle
+    centre = np.array([0.0, 0.05, 0.0])
+    got = volume.gradient_direction(points, centre)
+    # The numpy differences the kernel replaced, on the same trilinear samples.
+    step = volume.spacing
+    gradient = np.stack([volume.sample(points + step * e, fill=1.0)
+                         - volume.sample(points - step * e, fill=1.0)
+                         for e in np.eye(3)], axis=1) / (2.0 * step)
+    length = np.linalg.norm(gradient, axis=1, keepdims=True)
+    away = points - centre
+    away /= np.maximum(np.linalg.norm(away, axis=1, keepdims=True), 1e-12)
+    expected = np.where(length > 0.1, gradient / np.maximum(length, 1e-12), away)
+    assert (length[:, 0] <= 0.1).any() and (length[:, 0] > 0.1).any()
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_allclose(np.linalg.norm(got, axis=1), 1.0, atol=1e-9)
+
+
 def test_integer_and_bool_volumes_sample_as_float():
     occupancy = np.zeros((5, 5, 5), bool)
     occupancy[2, 2, 2] = True

@@ -32,9 +32,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit, prange
 
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.strands import Strands
+from hairstudio.core.volume import trilinear_into
 from hairstudio.stages.orientation.photo_orientation import view_orientations
 from hairstudio.stages.strands.field import FIELD_METHODS
 from hairstudio.stages.strands.helix import helix_detail_kernel, pitch_grid
@@ -143,9 +145,15 @@ class RefineParams:
     align_bend : float, default: 0.01
         Cost of the displacement's second difference along the strand, per square
         millimetre (0.001 and 0.1 both did worse on the bun).
-    align_depth_tolerance : float, default: 0.003
+    align_depth_tolerance : float, default: 0.01
         A vertex counts as seen in a view where it lies at most this far behind the
-        strands' front there, metres.
+        strands' front there, metres. Our strands' front layer is not the truth's (its
+        gaps show other strands), so the second layer is turned too. Issue 13's nine
+        cases at ``preview``, means for 3 / 6 / 10 / 20 mm: orientation error 15.73 /
+        15.49 / 15.24 / 14.97 degrees in the input views, 16.66 / 16.52 / 16.32 / 16.05
+        held out, F1 at 2 mm 0.490 / 0.494 / 0.499 / 0.508, input IoU 0.944 / 0.944 /
+        0.942 / 0.940; three cases kept aside (curly-long, sample-wavy, straight) agreed,
+        the input IoU falling by up to 0.003 at 10 mm and 0.009 at 20 mm.
     align_iterations : int, default: 2
         Linearised solves; visibility and the photo's samples are taken again each time
         (the nine cases' mean errors, averaging the photo over 3 mm: 1 solve 16.01 / 16.86
@@ -187,27 +195,50 @@ class RefineParams:
     align_stiffness: float = 1e-4
     align_outward_stiffness: float = 0.003
     align_bend: float = 0.01
-    align_depth_tolerance: float = 0.003
+    align_depth_tolerance: float = 0.01
     align_iterations: int = 2
     align_min_cos: float = 0.5
 
 
 def smooth_strands(strands: Strands, passes: int, head, head_margin: float) -> Strands:
-    """Smooth the interior vertices of every strand, roots and tips fixed."""
+    """Smooth the interior vertices of every strand, roots and tips fixed.
+
+    Each pass moves every interior vertex to ``(1/4, 1/2, 1/4)`` of itself and its
+    neighbours (all from the pass's start), unless that would bring it within
+    ``head_margin`` (metres) of the head.
+    """
     points = strands.points.astype(np.float64)
     counts = strands.counts
     first = np.zeros(len(points), dtype=bool)
     last = np.zeros(len(points), dtype=bool)
     first[strands.offsets[:-1][counts > 0]] = True
     last[strands.offsets[1:][counts > 0] - 1] = True
-    interior = ~(first | last)
-    index = np.flatnonzero(interior)
-    distance_volume = head.signed_distance_volume()
-    for _ in range(passes):
-        smoothed = 0.5 * points[index] + 0.25 * (points[index - 1] + points[index + 1])
-        safe = distance_volume.sample(smoothed, fill=1.0) > head_margin
-        points[index[safe]] = smoothed[safe]
+    index = np.flatnonzero(~(first | last))
+    distance = head.signed_distance_volume()
+    values = distance.values if distance.values.dtype.kind == "f" else distance.values.astype(np.float32)
+    _smooth_interior(points, index, np.ascontiguousarray(values)[..., None],
+                     np.asarray(distance.origin, np.float64), float(distance.spacing),
+                     int(passes), float(head_margin))
     return Strands(points.astype(np.float32), strands.offsets.copy())
+
+
+@njit(cache=True, parallel=True)
+def _smooth_interior(points, index, distance, origin, spacing, passes, margin):
+    """:func:`smooth_strands`' passes in place on (M, 3) ``points`` (metres): ``index``
+    the interior vertices, ``distance`` the head's (NX, NY, NZ, 1) signed distance."""
+    smoothed = np.empty((len(index), 3))
+    clearance = np.empty((len(index), 1))
+    for _ in range(passes):
+        for k in prange(len(index)):
+            i = index[k]
+            for a in range(3):
+                smoothed[k, a] = 0.5 * points[i, a] + 0.25 * (points[i - 1, a] + points[i + 1, a])
+            trilinear_into(distance, origin, spacing, 1.0, smoothed[k, 0], smoothed[k, 1],
+                           smoothed[k, 2], clearance, k)
+        for k in prange(len(index)):
+            if clearance[k, 0] > margin:
+                for a in range(3):
+                    points[index[k], a] = smoothed[k, a]
 
 
 def helix_detail(guides: Strands, normal_volume, params: RefineParams):
@@ -350,7 +381,7 @@ def split_hair(hair: SkinnedHair, strands: Strands) -> tuple[Strands, Strands]:
 class Refine(Stage):
     """Strand detail: piecewise helices (``paper``) or smoothing (``simple``)."""
 
-    name, version = "refine", 7
+    name, version = "refine", 8
     inputs = ("strands", "field", "head", "capture", "masks", "cameras", "photo_orientation")
     Params = RefineParams
 

@@ -366,6 +366,27 @@ def test_smooth_strands_never_cuts_through_the_head(head):
     assert np.array_equal(smoothed.roots, strands.roots) and np.array_equal(smoothed.tips, strands.tips)
 
 
+def test_smooth_strands_matches_the_numpy_passes_bit_for_bit(head):
+    # The numba passes against the plain numpy ones they replaced (all vertices of a pass
+    # smoothed from its start; a vertex stays where its new place is within the margin).
+    rng = np.random.default_rng(3)
+    roots = head.scalp.vertices[rng.choice(len(head.scalp.vertices), 40)]
+    drop = np.linspace(0.0, 0.12, 30)[None, :, None] * np.array([0.0, -1.0, 0.4])
+    points = roots[:, None, :] + drop + rng.normal(0.0, 0.002, (40, 30, 3))
+    strands = Strands(points.reshape(-1, 3).astype(np.float32), np.arange(0, 40 * 30 + 1, 30))
+    expected = strands.points.astype(np.float64)
+    interior = np.flatnonzero(~np.isin(np.arange(len(expected)),
+                                       np.r_[strands.offsets[:-1], strands.offsets[1:] - 1]))
+    distance = head.signed_distance_volume()
+    for _ in range(5):
+        moved = 0.5 * expected[interior] + 0.25 * (expected[interior - 1] + expected[interior + 1])
+        safe = distance.sample(moved, fill=1.0) > 0.0015
+        expected[interior[safe]] = moved[safe]
+    assert not safe.all()                                   # the head stops some vertices
+    smoothed = smooth_strands(strands, 5, head, 0.0015)
+    assert np.array_equal(smoothed.points, expected.astype(np.float32))
+
+
 # --- lift_to_tangent_plane -------------------------------------------------------------
 
 @pytest.mark.parametrize("view", ["front", "back", "left", "right", "front_left"])
