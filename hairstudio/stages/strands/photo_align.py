@@ -19,9 +19,10 @@ orientation (its Gabor angle averaged over ``scale`` with its confidence,
 :func:`smoothed_orientation`) and ``w`` that average's confidence. A segment counts as seen
 where both its ends lie at most a tolerance behind the strands' front in that view. The
 root stays put. The energy is linearised at the current strands and solved strand by
-strand (a band matrix, :func:`_align_strands`); the front, visibility and the photo's
-samples are taken again at the moved strands each iteration. Where two views see a strand, their
-constraints lie in different image planes and fix its 3D direction between them.
+strand (a band matrix, :func:`_align_strands`); the visibility and the photo's samples
+are taken again at the moved strands each iteration (the front is drawn once, from the
+strands as they come). Where two views see a strand, their constraints lie in different
+image planes and fix its 3D direction between them.
 """
 
 from __future__ import annotations
@@ -328,11 +329,13 @@ def align_to_photos(strands: Strands, views: dict, cameras: dict, head, scale: f
     distance = head.signed_distance_volume()
     current = rest.copy()
     used = np.zeros(len(strands), np.int64)
-    for _ in range(iterations):
-        moved_strands = Strands(current.astype(np.float32), strands.offsets)
-        for v, name in enumerate(names):
-            depth = front_depth(moved_strands, cameras[name], head)
-            front[v, :depth.shape[0], :depth.shape[1]] = depth
+    for iteration in range(iterations):
+        if iteration == 0:
+            # Drawn once: a solve moves the strands a fraction of a millimetre (0.45 mm on
+            # the sample at `full`), against a depth tolerance of centimetres.
+            for v, name in enumerate(names):
+                depth = front_depth(strands, cameras[name], head)
+                front[v, :depth.shape[0], :depth.shape[1]] = depth
         _near_front(current, P, directions, sizes, front, depth_tolerance, visible)
         _seen_strands(visible, offsets, seen)
         new = np.repeat(seen & ~has_outward, strands.counts)

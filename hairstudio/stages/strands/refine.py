@@ -156,9 +156,9 @@ class RefineParams:
         the input IoU falling by up to 0.003 at 10 mm and 0.009 at 20 mm.
     align_iterations : int, default: 2
         Linearised solves; visibility and the photo's samples are taken again each time
-        (the nine cases' mean errors, averaging the photo over 3 mm: 1 solve 16.01 / 16.86
-        degrees, 2 15.86 / 16.80, 4 15.80 / 16.76; each costs about 0.25 s at
-        ``preview``).
+        (the strands' front is drawn once; the nine cases' mean errors, averaging the
+        photo over 3 mm: 1 solve 16.01 / 16.86 degrees, 2 15.86 / 16.80, 4 15.80 /
+        16.76; each costs about 0.25 s at ``preview``).
     align_min_cos : float, default: 0.5
         A segment more than 60 degrees off the photo's orientation is left alone there (the
         photo likely shows another strand).
@@ -381,7 +381,7 @@ def split_hair(hair: SkinnedHair, strands: Strands) -> tuple[Strands, Strands]:
 class Refine(Stage):
     """Strand detail: piecewise helices (``paper``) or smoothing (``simple``)."""
 
-    name, version = "refine", 8
+    name, version = "refine", 9
     inputs = ("strands", "field", "head", "capture", "masks", "cameras", "photo_orientation")
     Params = RefineParams
 
