@@ -18,10 +18,13 @@ PANEL_GAP = 6
 
 
 def mask_outline(mask: np.ndarray, thickness: int = 2) -> np.ndarray:
-    """(H, W) bool pixels on the boundary of ``mask``, ``thickness`` pixels wide."""
+    """(H, W) bool pixels on the boundary of ``mask``, about ``thickness`` pixels wide
+    (at least 2: one inside the mask and one outside)."""
     mask = np.asarray(mask, dtype=np.uint8)
-    kernel = np.ones((2 * thickness - 1, 2 * thickness - 1), np.uint8)
-    return cv2.morphologyEx(mask, cv2.MORPH_GRADIENT, kernel) > 0
+    # A morphological gradient with a k x k square marks k - 1 pixels across the boundary;
+    # a 1 x 1 square would mark none (photos at most 600 pixels high had no outlines).
+    size = max(3, 2 * int(thickness) - 1)
+    return cv2.morphologyEx(mask, cv2.MORPH_GRADIENT, np.ones((size, size), np.uint8)) > 0
 
 
 def outline_overlay(photo: np.ndarray, input_mask: np.ndarray, result_mask: np.ndarray,
