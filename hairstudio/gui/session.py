@@ -29,7 +29,7 @@ from hairstudio.gui.project import ProjectFiles
 from hairstudio.gui.scheduler import STARTUP_TARGETS, RunScheduling
 from hairstudio.gui.signals import Signal
 from hairstudio.stages.inputs.cameras import CameraAdjustment, adjusted_camera
-from hairstudio.stages.graph import STAGE_ORDER, build_pipeline, preset_params
+from hairstudio.stages.graph import STAGE_ORDER, build_pipeline, capture_params
 
 
 class Session(RunScheduling, ProjectFiles):
@@ -218,7 +218,7 @@ class Session(RunScheduling, ProjectFiles):
 
     def preset_change(self, preset: str) -> dict:
         """Every node's params at ``preset``, keeping the user's strokes and adjustments."""
-        chosen = preset_params(preset)
+        chosen = capture_params(preset, self.capture)
         for node, params in chosen.items():
             current = self.params(node)
             kept = {f.name: getattr(current, f.name) for f in dataclasses.fields(current)

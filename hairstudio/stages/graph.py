@@ -35,6 +35,9 @@ STRANDS_NODES = ("field", "guides", "grow", "refine", "constrain")
 FINAL_NODE = "constrain"
 #: The node whose result holds the final strands' vertex colours.
 COLOR_NODE = "color"
+#: ``GuidesParams.coverage_root_reach`` (metres) for a capture of at most
+#: :data:`FEW_VIEWS` photos, where the hair volume is loose about the field's flow.
+FEW_VIEWS, FEW_VIEWS_ROOT_REACH = 2, 0.03
 
 #: Node name -> (stage, bindings of its inputs to sources or nodes).
 GRAPH = {
@@ -90,6 +93,17 @@ def preset_params(preset: str) -> dict:
         "constrain": ConstrainParams(),
         "color": ColorParams(),
     }
+
+
+def capture_params(preset: str, capture) -> dict:
+    """:func:`preset_params` for this capture: one or two photos leave the hair volume
+    loose about the field's flow, so the coverage guides that leave it short of the scalp
+    are rooted there (``GuidesParams.coverage_root_reach``)."""
+    params = preset_params(preset)
+    if len(capture.views) <= FEW_VIEWS:
+        params["guides"] = dataclasses.replace(params["guides"],
+                                               coverage_root_reach=FEW_VIEWS_ROOT_REACH)
+    return params
 
 
 def strands_method_overrides(method: str) -> dict:
@@ -156,7 +170,7 @@ def build_pipeline(capture, head, preset: str = "full", overrides: dict | None =
     -------
     Pipeline
     """
-    params = preset_params(preset)
+    params = capture_params(preset, capture)
     for node, changes in (overrides or {}).items():
         params[node] = dataclasses.replace(params[node], **changes)
     result = Pipeline(cache=pipeline.cache if pipeline is not None else None)

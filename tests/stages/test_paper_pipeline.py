@@ -106,3 +106,24 @@ def test_strands_method_on_the_command_line(small_sample, tmp_path):
     assert paper["options"]["refine"] is False and paper["refine_detail"] is None
     assert paper["strands"] == simple["strands"] == 300
     assert len(read_data(tmp_path / "paper" / "hair.data")) == 300
+
+
+def test_one_or_two_photos_root_the_coverage_guides_that_leave_the_hair_short():
+    import dataclasses
+
+    from hairstudio.stages.graph import FEW_VIEWS_ROOT_REACH
+
+    capture, head = load_inputs(sample_dir() / "cameras.json")
+    reach = {}
+    for count in (1, 2, 3, 4):
+        fewer = dataclasses.replace(capture, views=tuple(capture.views[:count]))
+        reach[count] = build_pipeline(fewer, head, "preview").nodes["guides"].params.coverage_root_reach
+    assert reach == {1: FEW_VIEWS_ROOT_REACH, 2: FEW_VIEWS_ROOT_REACH, 3: 0.0, 4: 0.0}
+    one = dataclasses.replace(capture, views=capture.views[:1])
+    overridden = build_pipeline(one, head, "preview", {"guides": {"coverage_root_reach": 0.01}})
+    assert overridden.nodes["guides"].params.coverage_root_reach == 0.01     # the user's wins
+    # The window's preset change keeps the rule (gui.session.Session.preset_change).
+    from hairstudio.stages.graph import capture_params
+
+    assert capture_params("full", one)["guides"].coverage_root_reach == FEW_VIEWS_ROOT_REACH
+    assert capture_params("full", capture)["guides"].coverage_root_reach == 0.0

@@ -92,6 +92,16 @@ class GuidesParams:
         the guides run up to the bun's base and stop where it coils, and no way back from
         the coil reaches the scalp: 0 -> 5 -> 10 mm took its F1 at 4 mm 0.527 -> 0.693 ->
         0.735, input IoU 0.940 -> 0.962 -> 0.964, held-out 0.903 -> 0.929 -> 0.933.
+    coverage_root_reach : float, default: 0.0
+        A coverage guide whose way back ends neither on the scalp nor by a guide, but this
+        close to the scalp, is rooted at the nearest scalp point and joined to it straight,
+        metres (0: it is dropped). ``build_pipeline`` sets 0.03 for one or two photos
+        (:data:`~hairstudio.stages.graph.FEW_VIEWS_ROOT_REACH`): there the hair volume is
+        wider than the field's flow back to the scalp (the astronaut's bob, one photo, at
+        ``full``: input IoU 0.846 -> 0.942, the guides had left 14 % of the mask empty; the
+        sample, input / held-out IoU, one view 0.895 / 0.822 -> 0.939 / 0.863, two 0.958 /
+        0.801 -> 0.957 / 0.830). With three and four views it cost held-out IoU (0.888 ->
+        0.878, 0.886 -> 0.873; issue 13's nine cases at ``preview`` 0.864 -> 0.860).
     smoothing_passes : int, default: 30
         Passes of (1/4, 1/2, 1/4) smoothing of each guide's interior vertices after tracing
         (the field's voxel-scale jitter; roots and tips stay, nothing moves toward the head).
@@ -132,6 +142,7 @@ class GuidesParams:
     coverage_turn_degrees: float = 89.0
     coverage_slide_degrees: float = 80.0
     coverage_join_radius: float = 0.01
+    coverage_root_reach: float = 0.0
     max_slide_degrees: float = 15.0
     max_floor_slide_degrees: float = 15.0
     smoothing_passes: int = 30
@@ -406,6 +417,17 @@ def coverage_guides(field, head, guides: list, guide_normals: np.ndarray, budget
                     starts[int(s)] = line[:vertex[n] + 1]
                     root_normals[int(s)] = (guide_normals[owner[n]] if owner[n] < len(guides)
                                             else normals[owner[n] - len(guides)])
+        if params.coverage_root_reach > 0:
+            # The way back left the hair volume short of the scalp (a bob's bulge at the
+            # side, wider than the field's flow back): root it straight at the scalp.
+            for s in np.flatnonzero(~on_scalp):
+                gap = float(np.sqrt(squared[s]))
+                if int(s) in starts or gap >= params.coverage_root_reach:
+                    continue
+                count = max(1, int(math.ceil(gap / params.step)))
+                along = (np.arange(count) / count)[:, None]
+                starts[int(s)] = (closest[s] + along * (ends[s] - closest[s])).astype(np.float32)
+                root_normals[int(s)] = scalp_normals[faces[s]]
         reached = np.array(sorted(starts), dtype=np.int64)[:wanted]
         if not len(reached):
             break
@@ -451,7 +473,7 @@ def grow_guides(field, head, params: GuidesParams):
 class Guides(Stage):
     """Guide strands from blue-noise roots, integrated through the field."""
 
-    name, version = "guides", 7
+    name, version = "guides", 8
     inputs = ("field", "head")
     Params = GuidesParams
 

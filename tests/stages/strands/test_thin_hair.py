@@ -155,6 +155,17 @@ def test_a_guides_first_step_may_turn_from_the_roots_heading_and_later_ones_may_
 
 
 
+def ways_back_ending_at(end):
+    """A stand-in for ``trace_guides``: every way back ends at ``end``, every way on is one
+    step."""
+    def traced(field, head, seeds, headings, params, backward=False, **_):
+        points = np.zeros((len(seeds), 3, 3), np.float32)
+        points[:, 0] = seeds
+        points[:, 1] = end if backward else seeds + params.step * headings
+        return points, np.full(len(seeds), 2, np.int64)
+    return traced
+
+
 def test_coverage_guides_continue_a_guide_where_the_way_back_misses_the_scalp(thin_hair, head,
                                                                             monkeypatch):
     """Where a coverage guide's way back ends off the scalp but near a guide (a bun's coil:
@@ -169,17 +180,10 @@ def test_coverage_guides_continue_a_guide_where_the_way_back_misses_the_scalp(th
     guide = (root + 0.004 * np.arange(12)[:, None] * normal).astype(np.float32)
     joint = guide[6] + np.array([0.003, 0.0, 0.0], np.float32)   # 3 mm off its seventh vertex
 
-    def traced(field, head, seeds, headings, params, backward=False, **_):
-        """Every way back ends at ``joint`` (off the scalp), every way on is one step."""
-        points = np.zeros((len(seeds), 3, 3), np.float32)
-        points[:, 0] = seeds
-        points[:, 1] = joint if backward else seeds + params.step * headings
-        return points, np.full(len(seeds), 2, np.int64)
-
-    monkeypatch.setattr(guides_module, "trace_guides", traced)
+    monkeypatch.setattr(guides_module, "trace_guides", ways_back_ending_at(joint))
     made = {}
     for radius in (0.0, 0.005):
-        params = dataclasses.replace(GUIDES, coverage_join_radius=radius)
+        params = dataclasses.replace(GUIDES, coverage_join_radius=radius, coverage_root_reach=0.0)
         made[radius] = guides_module.coverage_guides(field, head, [guide], normal[None], 20,
                                                      params, np.random.default_rng(0))
     assert made[0.0][0] == []                   # off the scalp and not joined: dropped
@@ -189,3 +193,38 @@ def test_coverage_guides_continue_a_guide_where_the_way_back_misses_the_scalp(th
         np.testing.assert_array_equal(line[:7], guide[:7])
         np.testing.assert_array_equal(line[7], joint)
     np.testing.assert_array_equal(normals, np.repeat(normal[None], 20, axis=0))
+
+
+def test_coverage_guides_root_a_way_back_that_leaves_the_hair_short_of_the_scalp(thin_hair, head,
+                                                                                   monkeypatch):
+    """Where a coverage guide's way back leaves the hair volume 2 cm off the scalp (a bob's
+    bulge at the side) and near no guide, ``coverage_root_reach`` roots it at the nearest
+    scalp point, joined to there by a straight bridge in steps no longer than a step."""
+    import dataclasses
+
+    from hairstudio.stages.strands import guides as guides_module
+
+    field = thin_field(thin_hair, head, 75.0)
+    root, normal = head.scalp.vertices[np.argmax(head.scalp.vertices[:, 1])], np.array([0, 1, 0])
+    end = (root + 0.02 * normal).astype(np.float32)
+    guide = (root + 0.004 * np.arange(12)[:, None] * normal).astype(np.float32)
+
+    monkeypatch.setattr(guides_module, "trace_guides", ways_back_ending_at(end))
+    made = {}
+    for reach in (0.0, 0.01, 0.03):
+        params = dataclasses.replace(GUIDES, coverage_join_radius=0.0, coverage_root_reach=reach)
+        made[reach] = guides_module.coverage_guides(field, head, [guide], normal[None], 20,
+                                                    params, np.random.default_rng(0))
+    assert made[0.0][0] == [] and made[0.01][0] == []     # too far: dropped
+    polylines, normals = made[0.03]
+    assert len(polylines) == 20
+    for line in polylines:
+        gap = np.sqrt(igl.point_mesh_squared_distance(line[:1].astype(np.float64),
+                                                      head.scalp.vertices, head.scalp.faces)[0])
+        assert gap[0] < 1e-6                                   # rooted on the scalp
+        bridge = line[:np.flatnonzero((line == end).all(axis=1))[0] + 1]
+        steps = np.linalg.norm(np.diff(bridge, axis=0), axis=1)
+        assert len(bridge) >= 3 and steps.max() <= GUIDES.step + 1e-6
+        direction = (bridge[-1] - bridge[0]) / np.linalg.norm(bridge[-1] - bridge[0])
+        np.testing.assert_allclose(np.cross(bridge[1:-1] - bridge[0], direction), 0, atol=1e-6)
+    assert np.allclose(np.linalg.norm(normals, axis=1), 1.0)
