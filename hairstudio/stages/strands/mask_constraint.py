@@ -46,6 +46,11 @@ class ConstrainParams:
     spread_passes : int, default: 6
         Passes of (1/4, 1/2, 1/4) smoothing that carry each move to the vertices next to it
         along its strand (the moved vertex keeps its whole move; 0: only it moves).
+    max_segment : float, default: 0.012
+        ``paper``: a strand is also cut before a segment longer than this, metres (the
+        strands' steps are 2.5-4 mm). A fill strand skinned to guides that part, or a
+        vertex bent into one view's mask, can jump: on the sample with two views the
+        held-out views showed straight lines of up to 6 cm across the face.
     """
 
     method: str = "paper"
@@ -53,6 +58,7 @@ class ConstrainParams:
     inset_px: float = 1.0
     head_margin: float = 0.0015
     spread_passes: int = 6
+    max_segment: float = 0.012
 
 
 @dataclass(eq=False)
@@ -211,14 +217,14 @@ def constrain_to_masks(strands: Strands, masks: dict, cameras: dict, head, param
     movable[strands.offsets[:-1][strands.counts > 0]] = False       # roots stay on the scalp
     outside = ~test.allowed_by_all(points) & movable
     counts = {"points_outside": int(outside.sum()), "points_bent": 0, "points_cut": 0,
-              "strands_cut": 0, "points_outside_after": int(outside.sum())}
-    if params.method == "simple" or not outside.any():
+              "strands_cut": 0, "points_outside_after": int(outside.sum()), "jumps_cut": 0}
+    if params.method == "simple":
         return ConstrainedStrands(strands, counts)
     bent = np.zeros(len(points), dtype=bool)
     index = np.flatnonzero(outside)
     moves = np.zeros_like(points)
     is_moved = np.zeros(len(points), dtype=bool)
-    for round_ in range(params.rounds):
+    for round_ in range(params.rounds if len(index) else 0):
         yield Progress(0.1 + 0.8 * round_ / params.rounds, f"bending {len(index)} points into the masks")
         for name in masks:
             wrong = ~test.allowed(name, points[index])
@@ -239,13 +245,12 @@ def constrain_to_masks(strands: Strands, masks: dict, cameras: dict, head, param
             break
     # Cut each strand before its first vertex still outside.
     keep_counts = strands.counts.copy()
-    if len(index):
-        owner = strands.strand_index()[index]
-        first = np.full(len(strands), np.iinfo(np.int64).max)
-        np.minimum.at(first, owner, index - strands.offsets[owner])
-        cut = first < keep_counts
-        keep_counts[cut] = first[cut]
-        counts["strands_cut"] = int(cut.sum())
+    counts["strands_cut"] = _cut_before(keep_counts, strands, index)
+    # And before a jump: the first vertex more than max_segment from the one before it.
+    step = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    jump = np.flatnonzero(step > params.max_segment) + 1
+    counts["jumps_cut"] = _cut_before(keep_counts, strands,
+                                      jump[~np.isin(jump, strands.offsets)])  # within a strand
     column = np.arange(len(points)) - np.repeat(strands.offsets[:-1], strands.counts)
     keep = column < np.repeat(keep_counts, strands.counts)
     result = Strands(points[keep].astype(np.float32), np.concatenate([[0], np.cumsum(keep_counts)]))
@@ -258,10 +263,23 @@ def constrain_to_masks(strands: Strands, masks: dict, cameras: dict, head, param
     return ConstrainedStrands(result, counts)
 
 
+def _cut_before(keep_counts: np.ndarray, strands: Strands, index: np.ndarray) -> int:
+    """Shorten ``keep_counts`` (F,) in place so that each strand ends before its first
+    vertex in ``index`` (global vertex indices); returns how many strands got shorter."""
+    if not len(index):
+        return 0
+    owner = strands.strand_index()[index]
+    first = np.full(len(strands), np.iinfo(np.int64).max)
+    np.minimum.at(first, owner, index - strands.offsets[owner])
+    cut = first < keep_counts
+    keep_counts[cut] = first[cut]
+    return int(cut.sum())
+
+
 class Constrain(Stage):
     """The mask constraint on the final strands (``simple``: counted only)."""
 
-    name, version = "constrain", 2
+    name, version = "constrain", 3
     inputs = ("strands", "masks", "cameras", "head")
     Params = ConstrainParams
 

@@ -349,6 +349,27 @@ def test_mask_constraint_bends_and_cuts_what_leaves_the_masks(head):
     assert simple.strands is strands and simple.counts["points_outside"] == before.sum()
 
 
+def test_mask_constraint_cuts_a_strand_before_a_jump(head):
+    # Masks that allow everything: only the jumps are cut. Strand 0 steps 4 mm, then jumps
+    # 3 cm (a skinned strand whose guides part) and goes on; strand 1 has no jump.
+    cameras = {"front": Camera.standard("front", 1000.0, (0.0, 0.25, 0.0), 200, 200)}
+    masks = {"front": np.ones((200, 200), bool)}
+    line = np.stack([np.full(12, 0.0), 0.3 - 0.004 * np.arange(12), np.full(12, 0.01)], axis=1)
+    jumped = line.copy()
+    jumped[7:, 0] += 0.03
+    strands = Strands.from_list([jumped, line + [0.05, 0.0, 0.0]])
+    result = drain(Constrain().run({"strands": strands, "masks": masks, "cameras": cameras,
+                                    "head": head}, ConstrainParams()))
+    final = result.strands
+    assert list(final.counts) == [7, 12]
+    np.testing.assert_array_equal(final[0], jumped[:7].astype(np.float32))
+    np.testing.assert_array_equal(final[1], strands[1])
+    assert result.counts["jumps_cut"] == 1 and result.counts["points_outside"] == 0
+    longer = drain(Constrain().run({"strands": strands, "masks": masks, "cameras": cameras,
+                                    "head": head}, ConstrainParams(max_segment=0.05)))
+    assert list(longer.strands.counts) == [12, 12] and longer.counts["jumps_cut"] == 0
+
+
 def test_a_bent_vertex_carries_its_neighbours_along_smoothly():
     offsets = np.array([0, 6, 16, 20])
     moves = np.zeros((20, 3))
