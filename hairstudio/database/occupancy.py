@@ -240,7 +240,7 @@ def hair_occupancy(strands: Strands, head, spacing: float = OCCUPANCY_SPACING) -
     return Volume(values, origin + trim * spacing, spacing)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _boundary_voxels(occupied):
     nx, ny, nz = occupied.shape
     count = 0

@@ -27,6 +27,7 @@ import numpy as np
 
 from hairstudio.core.cache_dir import ENV_CACHE, default_cache_dir
 from hairstudio.core.errors import InputError
+from hairstudio.core.parallel import in_parallel
 from hairstudio.database import archive
 from hairstudio.database.model import DatabaseModel, model_from_strands
 from hairstudio.database.occupancy import OCCUPANCY_SPACING
@@ -267,7 +268,14 @@ class HairDatabase:
         Computed on the first call (a few milliseconds per model) and kept in memory.
         """
         if self._surface is None:
-            parts = [model.packed_occupancy.surface_points() for model in self.models]
+            # Two halves side by side (the boundary kernel releases the GIL): every
+            # reconstruction's first call waits for this (0.4-0.5 s for 300 models).
+            half = (len(self.models) + 1) // 2
+            halves = in_parallel([
+                lambda models=models: [model.packed_occupancy.surface_points()
+                                       for model in models]
+                for models in (self.models[:half], self.models[half:])])
+            parts = halves[0] + halves[1]
             offsets = np.concatenate([[0], np.cumsum([len(p) for p in parts])]).astype(np.int64)
             points = np.concatenate(parts) if parts else np.zeros((0, 3), np.float32)
             self._surface = (points, offsets, OCCUPANCY_SPACING)

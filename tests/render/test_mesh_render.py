@@ -227,3 +227,33 @@ def test_textured_render_reads_the_texture_through_the_uvs():
     assert tuple(image[top_left[1], top_left[0]]) == (255, 0, 0)
     assert tuple(image[bottom_right[1], bottom_right[0]]) == (0, 0, 0)
     assert tuple(image[2, 2]) == (9, 9, 9) and np.isinf(depth[2, 2])
+
+
+def test_nearest_valid_texels_are_valid_near_and_almost_always_the_exact_nearest():
+    """The labelled chamfer transform against SciPy's exact one on an atlas-like mask:
+    every grown texel's source is a valid texel within the reach, at most a fraction of a
+    texel farther than the exact nearest, and the same texel nearly everywhere."""
+    from scipy import ndimage
+
+    from hairstudio.render.mesh_render import nearest_valid_texels
+
+    rng = np.random.default_rng(6)
+    valid = np.zeros((300, 300), bool)
+    for _ in range(40):  # charts: random discs and boxes
+        r, c, size = rng.integers(0, 300), rng.integers(0, 300), rng.integers(4, 30)
+        if rng.random() < 0.5:
+            valid[max(0, r - size):r + size, max(0, c - size // 2):c + size // 2] = True
+        else:
+            yy, xx = np.ogrid[:300, :300]
+            valid |= (yy - r) ** 2 + (xx - c) ** 2 <= size ** 2
+    distance, (exact_rows, exact_cols) = ndimage.distance_transform_edt(~valid, return_indices=True)
+    grow, rows, cols = nearest_valid_texels(valid, 8)
+    exact_grow = ~valid & (distance <= 8)
+    assert not (grow & valid).any() and not (grow & ~exact_grow).any()
+    assert grow.sum() >= 0.99 * exact_grow.sum()
+    assert valid[rows, cols].all()
+    r, c = np.nonzero(grow)
+    reach = np.hypot(rows - r, cols - c)
+    assert reach.max() <= 8.0 and (reach - distance[r, c]).max() < 0.5
+    same = (rows == exact_rows[r, c]) & (cols == exact_cols[r, c])
+    assert same.mean() > 0.9

@@ -15,7 +15,10 @@ sample keeps the result of its most confident pass.
 
 Cost: the orientation is computed at samples about 1.2 mm apart (one texel in a 4x4 block
 at ``full``, every texel at ``preview``), each reading 227 taps per pass; the texel's block
-takes its value. The field downstream is 2.5-4 mm, so nothing it uses is lost.
+takes its value. The field downstream is 2.5-4 mm, so nothing it uses is lost. A tap
+whose affine texel is off its sample's chart is found by a walk over the mesh; the passes at
+one spacing share those walks (:func:`_tap_walks`) and the votes their neighbours
+(:func:`_vote_neighbours`), which were most of a pass's time.
 """
 
 from __future__ import annotations
@@ -27,7 +30,8 @@ import numpy as np
 from numba import njit, prange
 
 from hairstudio.stages.orientation.gabor import COHERENCE_SIGMA, tangent_bank
-from hairstudio.stages.orientation.surface_lookup import build_lookup, sample_near, texel_near, texel_size
+from hairstudio.stages.orientation.surface_lookup import (bilinear, build_lookup, locate, on_chart,
+                                                          texel_near, texel_size)
 from hairstudio.stages.surface.synthesis.frames import tangent_frames as surface_frames
 
 #: Gaussian of the pre-filter (difference of Gaussians), in sample spacings.
@@ -146,13 +150,74 @@ def prefilter(color: np.ndarray, covered: np.ndarray, sigma_texels: float) -> np
     return ((blurred[0] - blurred[1]) * mask).astype(np.float32)
 
 
+@njit(cache=True, inline="always")
+def _tap_step(taps, steps, s, k):
+    """Texel-space offset of tap ``k`` of sample ``s`` by its face's affine map."""
+    i, j = taps[k, 0], taps[k, 1]
+    return i * steps[s, 0, 0] + j * steps[s, 1, 0], i * steps[s, 0, 1] + j * steps[s, 1, 1]
+
+
 @njit(cache=True, parallel=True)
-def _tangent_gabor(rows, cols, faces, t, b, steps, positions, texel_chart, origin, to_bary,
-                   texel_origin, to_texel, adjacency, signal, spacing, taps, weights, angles):
+def _tap_walks(rows, cols, faces, t, b, steps, positions, texel_chart, origin, to_bary,
+               texel_origin, to_texel, adjacency, spacing, taps):
+    """Where the Gabor taps that leave their sample's chart land, by a walk over the mesh.
+
+    The taps ``+(i, j)`` and ``-(i, j)`` (the centre once) of every sample, in the order
+    :func:`_tangent_gabor` reads them; only those whose affine texel is off the sample's
+    chart are walked and kept. The passes at one spacing share them: the walks were most
+    of a pass's time (a quarter of the taps at ``preview``).
+
+    Returns
+    -------
+    offsets : (N + 1,) int64
+        Sample ``s``'s walks are ``walks[offsets[s]:offsets[s + 1]]``.
+    walks : (M, 2) float64
+        Texel coordinates ``(x, y)`` of each, ``(-1, -1)`` off G (which reads 0).
+    """
+    count, n_taps = len(rows), len(taps)
+    counts = np.zeros(count, np.int64)
+    for s in prange(count):
+        r, c = rows[s], cols[s]
+        chart = texel_chart[r, c]
+        for k in range(n_taps):
+            dx, dy = _tap_step(taps, steps, s, k)
+            for side in range(1 if k == 0 else 2):
+                sign = 1.0 - 2.0 * side
+                if not on_chart(c + sign * dx, r + sign * dy, chart, texel_chart):
+                    counts[s] += 1
+    offsets = np.zeros(count + 1, np.int64)
+    offsets[1:] = np.cumsum(counts)
+    walks = np.empty((offsets[-1], 2), np.float64)
+    for s in prange(count):
+        r, c, face = rows[s], cols[s], faces[s]
+        chart = texel_chart[r, c]
+        px, py, pz = positions[r, c, 0], positions[r, c, 1], positions[r, c, 2]
+        w = offsets[s]
+        for k in range(n_taps):
+            i, j = taps[k, 0], taps[k, 1]
+            dx, dy = _tap_step(taps, steps, s, k)
+            ox = spacing * (i * t[s, 0] + j * b[s, 0])
+            oy = spacing * (i * t[s, 1] + j * b[s, 1])
+            oz = spacing * (i * t[s, 2] + j * b[s, 2])
+            for side in range(1 if k == 0 else 2):
+                sign = 1.0 - 2.0 * side
+                if on_chart(c + sign * dx, r + sign * dy, chart, texel_chart):
+                    continue
+                x, y, _ = locate(px + sign * ox, py + sign * oy, pz + sign * oz, face, origin,
+                                 to_bary, texel_origin, to_texel, adjacency)
+                walks[w, 0], walks[w, 1] = x, y
+                w += 1
+    return offsets, walks
+
+
+@njit(cache=True, parallel=True)
+def _tangent_gabor(rows, cols, steps, texel_chart, offsets, walks, signal, taps, weights,
+                   angles):
     """Gabor bank on tangent-plane discs: per sample the peak angle, spread and peak.
 
     ``steps[s]`` holds the texel-space images of ``spacing * t`` and ``spacing * b`` under
-    the sample's face map, so a tap's texel is two multiply-adds away.
+    the sample's face map, so a tap's texel is two multiply-adds away; the taps off the
+    sample's chart read where :func:`_tap_walks` found them.
     """
     count = len(rows)
     n_orient, n_taps = weights.shape
@@ -166,23 +231,20 @@ def _tangent_gabor(rows, cols, faces, t, b, steps, positions, texel_chart, origi
         values = np.empty(n_taps, np.float64)
         responses = np.empty(n_orient, np.float64)
         for s in range(block * chunk, min(count, (block + 1) * chunk)):
-            r, c, face = rows[s], cols[s], faces[s]
+            r, c = rows[s], cols[s]
             chart = texel_chart[r, c]
+            w = offsets[s]
             for k in range(n_taps):
-                i, j = taps[k, 0], taps[k, 1]
-                dx = i * steps[s, 0, 0] + j * steps[s, 1, 0]
-                dy = i * steps[s, 0, 1] + j * steps[s, 1, 1]
-                ox = spacing * (i * t[s, 0] + j * b[s, 0])
-                oy = spacing * (i * t[s, 1] + j * b[s, 1])
-                oz = spacing * (i * t[s, 2] + j * b[s, 2])
-                px, py, pz = positions[r, c, 0], positions[r, c, 1], positions[r, c, 2]
-                value = sample_near(signal, c + dx, r + dy, px + ox, py + oy, pz + oz, face,
-                                    chart, texel_chart, origin, to_bary, texel_origin,
-                                    to_texel, adjacency)
-                if k > 0:
-                    value += sample_near(signal, c - dx, r - dy, px - ox, py - oy, pz - oz,
-                                         face, chart, texel_chart, origin, to_bary,
-                                         texel_origin, to_texel, adjacency)
+                dx, dy = _tap_step(taps, steps, s, k)
+                value = 0.0
+                for side in range(1 if k == 0 else 2):
+                    sign = 1.0 - 2.0 * side
+                    x, y = c + sign * dx, r + sign * dy
+                    if on_chart(x, y, chart, texel_chart):
+                        value += bilinear(signal, x, y)
+                    else:
+                        value += bilinear(signal, walks[w, 0], walks[w, 1])
+                        w += 1
                 values[k] = value
             # Tap-major with one accumulator per orientation: the inner loop over the
             # orientations vectorises, and each sum still runs over the taps in order.
@@ -215,23 +277,15 @@ def _tangent_gabor(rows, cols, faces, t, b, steps, positions, texel_chart, origi
 
 
 @njit(cache=True, parallel=True)
-def _tangent_vote(rows, cols, faces, t, b, steps, positions, texel_chart, origin, to_bary,
-                  texel_origin, to_texel, adjacency, texel_sample, direction, weight,
-                  spacing, taps, tap_weights):
-    """Confidence-weighted mean orientation over a tangent-plane disc (doubled angles).
-
-    Returns the mean direction (N, 3) (zero where nothing voted), the resultant length
-    in [0, 1] (coherence) and the local mean of the weights (N,).
-    """
+def _vote_neighbours(rows, cols, faces, t, b, steps, positions, texel_chart, origin, to_bary,
+                     texel_origin, to_texel, adjacency, texel_sample, spacing, taps):
+    """(N, K) int32: the sample whose texel is under each vote tap of each sample, -1 off
+    G or off the samples (the passes' votes share them)."""
     count = len(rows)
-    mean = np.zeros((count, 3), np.float32)
-    coherence = np.zeros(count, np.float32)
-    local = np.zeros(count, np.float32)
-    total_weight = tap_weights.sum()
+    neighbours = np.full((count, len(taps)), -1, np.int32)
     for s in prange(count):
         r, c, face = rows[s], cols[s], faces[s]
         chart = texel_chart[r, c]
-        sum_cos, sum_sin, sum_w = 0.0, 0.0, 0.0
         for k in range(len(taps)):
             i, j = taps[k, 0], taps[k, 1]
             qx = positions[r, c, 0] + spacing * (i * t[s, 0] + j * b[s, 0])
@@ -241,9 +295,28 @@ def _tangent_vote(rows, cols, faces, t, b, steps, positions, texel_chart, origin
                                 r + i * steps[s, 0, 1] + j * steps[s, 1, 1], qx, qy, qz, face,
                                 chart, texel_chart, origin, to_bary, texel_origin, to_texel,
                                 adjacency)
-            if tr < 0:
-                continue
-            other = texel_sample[tr, tc]
+            if tr >= 0:
+                neighbours[s, k] = texel_sample[tr, tc]
+    return neighbours
+
+
+@njit(cache=True, parallel=True)
+def _tangent_vote(t, b, neighbours, direction, weight, tap_weights):
+    """Confidence-weighted mean orientation over a tangent-plane disc (doubled angles).
+
+    ``neighbours`` as :func:`_vote_neighbours` makes them. Returns the mean direction
+    (N, 3) (zero where nothing voted), the resultant length in [0, 1] (coherence) and the
+    local mean of the weights (N,).
+    """
+    count = len(neighbours)
+    mean = np.zeros((count, 3), np.float32)
+    coherence = np.zeros(count, np.float32)
+    local = np.zeros(count, np.float32)
+    total_weight = tap_weights.sum()
+    for s in prange(count):
+        sum_cos, sum_sin, sum_w = 0.0, 0.0, 0.0
+        for k in range(neighbours.shape[1]):
+            other = neighbours[s, k]
             if other < 0:
                 continue
             w = weight[other] * tap_weights[k]
@@ -357,18 +430,22 @@ def orientation_on_surface(surface, texture, pixel_spacing: float,
     plan += [("confidence", coarse)] * max(0, passes - len(plan))
     results = []
     signal = None
+    # The taps' walks across seams, made once per spacing (the passes at one share them).
+    walks = {}
+    neighbours = _vote_neighbours(rows, cols, faces, t, b, unit_steps * coarse, *tables,
+                                  texel_sample, coarse, v_taps)
     for k, (source, spacing) in enumerate(plan):
         yield Progress(k / len(plan), f"Gabor pass {k + 1} of {len(plan)} ({source}, "
                                       f"{spacing * 1000:.2f} mm) on {len(rows)} tangent planes")
         if source == "texture":
             signal = prefilter(texture.color, texture.covered, spacing / texel)
-        frame = (rows, cols, faces, t, b, unit_steps * spacing)
-        phi, spread, peak = _tangent_gabor(*frame, *tables, signal, spacing, taps, weights,
-                                           angles)
+        steps = unit_steps * spacing
+        if spacing not in walks:
+            walks[spacing] = _tap_walks(rows, cols, faces, t, b, steps, *tables, spacing, taps)
+        phi, spread, peak = _tangent_gabor(rows, cols, steps, texel_chart, *walks[spacing],
+                                           signal, taps, weights, angles)
         raw = (np.cos(phi)[:, None] * t + np.sin(phi)[:, None] * b).astype(np.float32)
-        frame = (rows, cols, faces, t, b, unit_steps * coarse)
-        mean, coherence, _ = _tangent_vote(*frame, *tables, texel_sample, raw, spread, coarse,
-                                           v_taps, v_weights)
+        mean, coherence, _ = _tangent_vote(t, b, neighbours, raw, spread, v_weights)
         strong = np.percentile(peak, 99) if peak.any() else 1.0
         contrast = np.clip(peak / max(0.1 * strong, 1e-12), 0.0, 1.0)
         results.append((mean, (coherence * contrast).astype(np.float32)))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+import scipy.fft
 from numba import njit, prange
 
 ORIENTATIONS = 32
@@ -28,6 +29,38 @@ def _kernels(orientations: int) -> tuple[np.ndarray, list[np.ndarray]]:
         kernel -= kernel.mean()
         kernels.append(kernel / np.abs(kernel).sum())
     return angles, kernels
+
+
+def bank_responses(signal: np.ndarray, kernels: list[np.ndarray]) -> np.ndarray:
+    """``|signal * kernel|`` for every kernel of the bank, by one FFT of the signal.
+
+    What ``cv2.filter2D`` gives (correlation, reflected border ``BORDER_REFLECT_101``) to
+    float32 rounding, about twice as fast for the 32 kernels of 17 x 17: the signal's
+    spectrum is made once, not once per kernel.
+
+    Parameters
+    ----------
+    signal : (H, W) float32
+    kernels : list of (K, K) float32, K odd
+
+    Returns
+    -------
+    (O, H, W) float32
+    """
+    half = kernels[0].shape[0] // 2
+    height, width = signal.shape
+    padded = cv2.copyMakeBorder(np.ascontiguousarray(signal, dtype=np.float32),
+                                half, half, half, half, cv2.BORDER_REFLECT_101)
+    shape = tuple(scipy.fft.next_fast_len(n, real=True) for n in padded.shape)
+    spectrum = scipy.fft.rfft2(padded, shape)
+    # Correlation is convolution with the kernel turned half a turn.
+    flipped = np.stack(kernels)[:, ::-1, ::-1].astype(np.float32)
+    responses = np.empty((len(kernels), height, width), np.float32)
+    for k, kernel in enumerate(flipped):
+        full = scipy.fft.irfft2(spectrum * scipy.fft.rfft2(kernel, shape), shape)
+        # A kernel's response sits 2 * half later in the padded convolution.
+        np.abs(full[2 * half:2 * half + height, 2 * half:2 * half + width], out=responses[k])
+    return responses
 
 
 def difference_of_gaussians(gray: np.ndarray, fine: float = 0.8, coarse: float = 4.0) -> np.ndarray:
@@ -92,7 +125,7 @@ def orientation_field(image: np.ndarray, iterations: int = 2,
     angles, kernels = _kernels(orientations)
     angle = spread = peak = None
     for _ in range(max(1, iterations)):
-        responses = np.stack([np.abs(cv2.filter2D(signal, cv2.CV_32F, k)) for k in kernels])
+        responses = bank_responses(signal, kernels)
         angle, spread = _peaks(responses, angles, np.pi / orientations)
         peak = responses.max(axis=0)
         signal = spread

@@ -481,7 +481,7 @@ def direction_preview(directions: DirectionTexture, size: int = 512) -> np.ndarr
 class Orient(Stage):
     """Direction texture on G: orientation in tangent planes, then root-to-tip signs."""
 
-    name, version = "orient", 3
+    name, version = "orient", 4
     inputs = ("surface", "texture", "capture", "masks", "cameras", "head", "model",
               "smoothed", "deformed")
     Params = OrientParams

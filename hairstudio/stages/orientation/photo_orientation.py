@@ -61,7 +61,7 @@ def doubled_orientation(image: np.ndarray, hair_mask: np.ndarray, iterations: in
 class PhotoOrientation(Stage):
     """The photos' Gabor orientation in their hair masks (on a worker thread)."""
 
-    name, version = "photo_orientation", 1
+    name, version = "photo_orientation", 2
     inputs = ("capture", "masks")
     Params = PhotoOrientationParams
     background = True

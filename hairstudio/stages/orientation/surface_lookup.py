@@ -166,6 +166,15 @@ def bilinear(image, x, y):
 
 
 @njit(cache=True, inline="always")
+def on_chart(x, y, chart, texel_chart):
+    """Whether texel coordinates ``(x, y)`` (by a face's affine map) land on ``chart``:
+    then they are the point's; else it must be located by a walk (:func:`locate`)."""
+    size = texel_chart.shape[0]
+    c, r = int(x + 0.5), int(y + 0.5)
+    return 0 <= r < size and 0 <= c < size and texel_chart[r, c] == chart
+
+
+@njit(cache=True, inline="always")
 def sample_near(image, x, y, qx, qy, qz, face, chart, texel_chart, origin, to_bary,
                 texel_origin, to_texel, adjacency):
     """Value of ``image`` at a 3D point ``q`` near ``face`` of chart ``chart``.
@@ -173,9 +182,7 @@ def sample_near(image, x, y, qx, qy, qz, face, chart, texel_chart, origin, to_ba
     ``(x, y)`` are ``q``'s texel coordinates by the face's affine map; they are used when
     they land on the same chart, else ``q`` is located by a walk over the mesh (0 off G).
     """
-    size = texel_chart.shape[0]
-    c, r = int(x + 0.5), int(y + 0.5)
-    if 0 <= r < size and 0 <= c < size and texel_chart[r, c] == chart:
+    if on_chart(x, y, chart, texel_chart):
         return bilinear(image, x, y)
     x, y, found = locate(qx, qy, qz, face, origin, to_bary, texel_origin, to_texel, adjacency)
     if found < 0:
@@ -191,9 +198,8 @@ def texel_near(x, y, qx, qy, qz, face, chart, texel_chart, origin, to_bary, texe
     ``(x, y)`` as for :func:`sample_near`.
     """
     size = texel_chart.shape[0]
-    c, r = int(x + 0.5), int(y + 0.5)
-    if 0 <= r < size and 0 <= c < size and texel_chart[r, c] == chart:
-        return r, c
+    if on_chart(x, y, chart, texel_chart):
+        return int(y + 0.5), int(x + 0.5)
     x, y, found = locate(qx, qy, qz, face, origin, to_bary, texel_origin, to_texel, adjacency)
     c, r = int(x + 0.5), int(y + 0.5)
     if found < 0 or not (0 <= r < size and 0 <= c < size):

@@ -30,6 +30,7 @@ from scipy import ndimage
 from hairstudio.core.parallel import each_view_in_parallel
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.strands import Strands
+from hairstudio.core.volume import Volume
 from hairstudio.render import srgb_to_linear
 from hairstudio.render.mesh_render import linear_to_srgb
 from hairstudio.render.strand_render import rasterize_strands, render_strands_shaded
@@ -128,11 +129,16 @@ def color_volume(positions: np.ndarray, colors: np.ndarray, voxel_size: float, m
 
 def sample_volume(grid: np.ndarray, origin: np.ndarray, voxel_size: float,
                   points: np.ndarray) -> np.ndarray:
-    """Trilinear colours of ``points`` (M, 3) metres in ``grid``; (M, 3) float32."""
-    coordinates = ((np.asarray(points, np.float64) - origin) / voxel_size).T
-    return np.stack([ndimage.map_coordinates(grid[..., channel], coordinates, order=1,
-                                             mode="nearest", prefilter=False)
-                     for channel in range(3)], axis=1).astype(np.float32)
+    """Trilinear colours of ``points`` (M, 3) metres in ``grid``; (M, 3) float32.
+
+    A point outside the grid takes the nearest voxel centres' (``map_coordinates``'
+    ``mode="nearest"``): its voxel coordinates are clamped to the grid, then one parallel
+    pass samples the three channels (:func:`~hairstudio.core.volume.trilinear_into`).
+    """
+    coordinates = (np.asarray(points, np.float64) - origin) / voxel_size
+    np.clip(coordinates, 0.0, np.asarray(grid.shape[:3], np.float64) - 1.0, out=coordinates)
+    values = Volume(np.ascontiguousarray(grid, np.float32), np.zeros(3), 1.0)
+    return values.sample(coordinates).astype(np.float32)
 
 
 def strand_colors(strands: Strands, surface, texture, voxel_size: float = 0.004) -> np.ndarray:

@@ -20,11 +20,11 @@ import numpy as np
 import pymeshlab
 import xatlas
 from numba import njit, prange
-from scipy import ndimage
 
 from hairstudio.core.mesh import TriangleMesh
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.render import rasterize_uv
+from hairstudio.render.mesh_render import nearest_valid_texels
 
 
 @dataclass(frozen=True)
@@ -155,11 +155,11 @@ def gutter_indices(valid: np.ndarray, pixels: int) -> tuple[np.ndarray, np.ndarr
     empty, nearest : (K,) int64
         Flat indices into the (S, S) texture.
     """
-    distance, (rows, cols) = ndimage.distance_transform_edt(~valid, return_indices=True)
-    grow = ~valid & (distance <= pixels)
-    empty = np.flatnonzero(grow)
-    nearest = (rows * valid.shape[1] + cols).ravel()[empty]
-    return empty, nearest.astype(np.int64)
+    if valid.all() or not valid.any():
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    grow, rows, cols = nearest_valid_texels(valid, pixels)
+    # Both in row-major order of the grown texels.
+    return np.flatnonzero(grow), (rows * valid.shape[1] + cols).astype(np.int64)
 
 
 def uniform_remesh(mesh: TriangleMesh, edge_length: float, iterations: int,
@@ -301,7 +301,7 @@ def uv_atlas(mesh: TriangleMesh, texture_size: int, max_chart_area: float = 0.00
 class Remesh(Stage):
     """Uniform remeshing and UV atlas of G."""
 
-    name, version = "remesh", 4
+    name, version = "remesh", 5
     inputs = ("clipped",)
     Params = RemeshParams
 

@@ -163,7 +163,7 @@ def blend_texture(surface, head, capture, masks, cameras, facing_power: float):
 class Synthesize(Stage):
     """The hair texture on the surface."""
 
-    name, version = "synthesize", 3
+    name, version = "synthesize", 4
     inputs = ("surface", "capture", "masks", "cameras", "head")
     Params = SynthesizeParams
 

@@ -36,3 +36,19 @@ def test_noise_has_lower_confidence_than_strands():
     _, strand_confidence = orientation_field(strand_image(30))
     # Confidence is normalised per image; compare the spread relative to the top.
     assert np.median(strand_confidence) > 1.5 * np.median(noise_confidence)
+
+
+@pytest.mark.parametrize("shape", [(61, 47), (12, 30), (5, 7), (200, 180)])
+def test_the_fft_bank_is_opencv_filter2d(shape):
+    """One FFT of the signal for the whole bank gives cv2.filter2D's correlation with its
+    reflected border, to float32 rounding (also for images smaller than a kernel)."""
+    import cv2
+
+    from hairstudio.stages.orientation.gabor import _kernels, bank_responses
+
+    _, kernels = _kernels(32)
+    signal = np.random.default_rng(5).standard_normal(shape).astype(np.float32)
+    expected = np.stack([np.abs(cv2.filter2D(signal, cv2.CV_32F, k)) for k in kernels])
+    responses = bank_responses(signal, kernels)
+    assert responses.shape == expected.shape and responses.dtype == np.float32
+    assert np.abs(responses - expected).max() < 1e-5 * np.abs(expected).max()

@@ -244,3 +244,48 @@ def test_debug_writes_the_five_renders(sphere_surface, head, tmp_path):
     written = write_debug(tmp_path, Reconstruction({"remesh": sphere_surface, "orient": directions}, {}))
     assert sorted(p.name for p in written) == sorted(f"directions_{v}.png" for v in DEBUG_VIEWS)
     assert all(p.stat().st_size > 0 for p in written)
+
+
+def test_the_shared_walks_read_what_a_walk_in_place_reads(sphere_surface):
+    """The Gabor pass reads the taps off a chart from the walk table the passes share;
+    each sample's 2K-1 taps must read exactly what ``sample_near`` (the walk done where
+    the tap is read) gives, also across the atlas's seams."""
+    from hairstudio.stages.orientation import direction_texture as dt
+    from hairstudio.stages.orientation.gabor import tangent_bank
+    from hairstudio.stages.orientation.surface_lookup import build_lookup, sample_near
+
+    surface = sphere_surface
+    texel = texel_size(surface.mesh, SIZE)
+    spacing = 2.0 * texel  # taps reach 17 texels: many leave their chart
+    lookup = build_lookup(surface.mesh, SIZE)
+    rows, cols, _ = dt.sample_texels(surface.face_id, lookup.chart, 1)
+    faces = surface.face_id[rows, cols].astype(np.int64)
+    texel_chart = np.where(surface.face_id >= 0, lookup.chart[np.maximum(surface.face_id, 0)],
+                           -1).astype(np.int32)
+    positions = np.ascontiguousarray(surface.positions, dtype=np.float64)
+    t, b = dt.tangent_frames(surface.normals[rows, cols])
+    steps = spacing * np.stack([np.einsum("nij,nj->ni", lookup.to_texel[faces], t),
+                                np.einsum("nij,nj->ni", lookup.to_texel[faces], b)], axis=1)
+    tables = (positions, texel_chart, lookup.origin, lookup.to_bary, lookup.texel_origin,
+              lookup.to_texel, lookup.adjacency)
+    angles, taps, weights = tangent_bank()
+    offsets, walks = dt._tap_walks(rows, cols, faces, t, b, steps, *tables, spacing, taps)
+    assert len(walks) > 0.05 * len(rows) * (2 * len(taps) - 1)  # seams are crossed
+    signal = np.random.default_rng(3).random((SIZE, SIZE)).astype(np.float32)
+    phi, spread, peak = dt._tangent_gabor(rows, cols, steps, texel_chart, offsets, walks,
+                                          signal, taps, weights, angles)
+    picked = np.random.default_rng(4).choice(len(rows), 60, replace=False)
+    for s in picked:
+        values = []
+        r, c, face = rows[s], cols[s], faces[s]
+        for k, (i, j) in enumerate(taps):
+            offset = spacing * (i * t[s] + j * b[s])
+            dx, dy = i * steps[s, 0] + j * steps[s, 1]
+            value = sample_near(signal, c + dx, r + dy, *(positions[r, c] + offset), face,
+                                texel_chart[r, c], texel_chart, *tables[2:])
+            if k > 0:
+                value += sample_near(signal, c - dx, r - dy, *(positions[r, c] - offset), face,
+                                     texel_chart[r, c], texel_chart, *tables[2:])
+            values.append(value)
+        responses = np.abs(weights.astype(np.float64) @ np.array(values))
+        assert peak[s] == pytest.approx(responses.max(), rel=1e-5, abs=1e-9)

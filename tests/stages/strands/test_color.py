@@ -101,3 +101,24 @@ def test_the_photo_gain_takes_the_photos_light_out():
     back = linear_to_srgb(srgb_to_linear(lit) * gain.astype(np.float32))
     assert np.all(gain < 0.75), gain
     assert np.abs(np.median(back, axis=0).astype(int) - (92, 58, 34)).max() <= 12
+
+
+def test_volume_samples_are_map_coordinates_with_the_nearest_border():
+    """The parallel trilinear pass gives SciPy's ``map_coordinates(order=1,
+    mode="nearest")`` bit for bit, inside the grid and beyond each of its faces."""
+    from scipy import ndimage
+
+    from hairstudio.stages.strands.color import sample_volume
+
+    rng = np.random.default_rng(2)
+    grid = rng.random((9, 11, 7, 3)).astype(np.float32)
+    origin, voxel = np.array([0.1, -0.2, 0.3]), 0.004
+    points = origin + rng.uniform(-2 * voxel, 10 * voxel, (20_000, 3))
+    coordinates = ((points - origin) / voxel).T
+    expected = np.stack([ndimage.map_coordinates(grid[..., c], coordinates, order=1,
+                                                 mode="nearest", prefilter=False)
+                         for c in range(3)], axis=1).astype(np.float32)
+    outside = ((points - origin) / voxel < 0).any(1) | ((points - origin) / voxel
+                                                        > np.array(grid.shape[:3]) - 1).any(1)
+    assert 0.2 < outside.mean() < 0.9
+    np.testing.assert_array_equal(sample_volume(grid, origin, voxel, points), expected)
