@@ -32,7 +32,7 @@ from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.strands import Strands
 from hairstudio.core.volume import Volume
 from hairstudio.render import srgb_to_linear
-from hairstudio.render.mesh_render import linear_to_srgb
+from hairstudio.render.mesh_render import linear_to_srgb, rasterize_mesh
 from hairstudio.render.strand_render import rasterize_strands, render_strands_shaded
 
 
@@ -203,15 +203,18 @@ def photo_gain(strands: Strands, colors: np.ndarray, photos: dict, masks: dict, 
         # The mask's border mixes hair with the background: leave it out.
         inner = cv2.erode(mask, np.ones((5, 5), np.uint8)) > 0
         small = cv2.resize(photos[name][..., :3], size, interpolation=cv2.INTER_AREA)
-        hair = rasterize_strands(subset, camera, 1.0).covered & inner
+        frame = rasterize_strands(subset, camera, 1.0)
+        hair = frame.covered & inner
         if inner.sum() < 50 or hair.sum() < 50:
             return None
+        # The two renders draw the same strands and head: rasterized once.
+        head_frame = None if head_mesh is None else rasterize_mesh(head_mesh, camera)
         # The render is about ``specular + k * albedo`` per channel (the white primary lobe
         # does not scale with the colour): two renders give both terms.
         return (np.median(srgb_to_linear(small[inner]), axis=0),
                 [np.median(srgb_to_linear(render_strands_shaded(
                     subset, camera, head_mesh=head_mesh, vertex_colors=subset_colors * scale ** (1 / 2.2),
-                    width_px=1.0)[hair]), axis=0)
+                    width_px=1.0, frame=frame, head_frame=head_frame)[hair]), axis=0)
                  for scale in (1.0, 0.5)])  # linear scales of the albedo (sRGB is gamma 2.2)
 
     found = [m for m in each_view_in_parallel(medians, list(photos)) if m is not None]

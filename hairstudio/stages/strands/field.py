@@ -336,7 +336,7 @@ def build_field(deformed, surface, directions, head, masks, cameras, params: Fie
 class Field(Stage):
     """3D direction field (and, for the paper's method, the normal volume)."""
 
-    name, version = "field", 5
+    name, version = "field", 6
     inputs = ("deformed", "surface", "directions", "head", "masks", "cameras")
     Params = FieldParams
 

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from scipy import ndimage, sparse
+from scipy import sparse
+
+from hairstudio.core.volume import Volume
 
 #: Added to every voxel's constraint weight so that a component with no constraint stays 0.
 REGULARISATION = 1e-6
@@ -176,11 +178,13 @@ def _prolong(coarse: np.ndarray, coarse_domain: np.ndarray, cells: np.ndarray) -
     -------
     (n, C) float64
     """
-    coords = (cells.T - 0.5) / 2.0
-    support = ndimage.map_coordinates(coarse_domain.astype(np.float32), coords, order=1,
-                                      mode="nearest")
-    values = np.stack([ndimage.map_coordinates(coarse[..., c], coords, order=1, mode="nearest")
-                       for c in range(coarse.shape[-1])], axis=1)
+    # map_coordinates(order=1, mode="nearest") of every channel and of the domain in one
+    # parallel pass: the coordinates clamped to the grid, then trilinear (the support as
+    # float32, as map_coordinates gives it for a float32 volume).
+    coords = np.clip((cells - 0.5) / 2.0, 0.0, np.asarray(coarse_domain.shape, np.float64) - 1.0)
+    support = Volume(coarse_domain.astype(np.float32), np.zeros(3), 1.0).sample(coords)
+    support = support.astype(np.float32)
+    values = Volume(np.ascontiguousarray(coarse, np.float64), np.zeros(3), 1.0).sample(coords)
     out = values / np.maximum(support, 1e-6)[:, None]
     out[support < 1e-6] = 0.0
     return out
