@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy import ndimage, sparse
 from scipy.sparse.linalg import cg
 from scipy.spatial import cKDTree
@@ -113,13 +114,27 @@ class DirectionField:
 
 
 def _splat(volume_shape, index: np.ndarray, vectors: np.ndarray, weights: np.ndarray):
-    """Weighted sums of vectors per voxel: ((NX, NY, NZ, 3), (NX, NY, NZ))."""
+    """Weighted sums of vectors per voxel: ((NX, NY, NZ, 3), (NX, NY, NZ)).
+
+    One serial pass in the points' order: the sums of ``np.bincount`` with
+    ``weights * vectors[:, k]`` bit for bit, without its four passes (millions of texels).
+    """
     flat = np.ravel_multi_index(index.T, volume_shape)
     size = int(np.prod(volume_shape))
-    vector_sum = np.stack([np.bincount(flat, weights=weights * vectors[:, k], minlength=size)
-                           for k in range(3)], axis=1).reshape(volume_shape + (3,))
-    weight_sum = np.bincount(flat, weights=weights, minlength=size).reshape(volume_shape)
-    return vector_sum, weight_sum
+    vector_sum = np.zeros((size, 3))
+    weight_sum = np.zeros(size)
+    _splat_sums(flat, np.ascontiguousarray(vectors, np.float64),
+                np.ascontiguousarray(weights, np.float64), vector_sum, weight_sum)
+    return vector_sum.reshape(volume_shape + (3,)), weight_sum.reshape(volume_shape)
+
+
+@njit(cache=True)
+def _splat_sums(flat, vectors, weights, vector_sum, weight_sum):
+    for i in range(len(flat)):
+        cell, w = flat[i], weights[i]
+        for k in range(3):
+            vector_sum[cell, k] += w * vectors[i, k]
+        weight_sum[cell] += w
 
 
 def solve_direction_field(domain: np.ndarray, targets: np.ndarray, weights: np.ndarray,

@@ -11,7 +11,7 @@ and is polished by Jacobi-preconditioned conjugate gradients, all channels at on
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from scipy import sparse
 
 from hairstudio.core.volume import Volume
@@ -153,12 +153,33 @@ def _coarsen(domain: np.ndarray, weighted_targets: np.ndarray, weights: np.ndarr
     shape = tuple((s + s % 2) // 2 for s in domain.shape)
 
     def block_sum(values):
+        if values.ndim == 4 and values.dtype == np.float64:
+            # The targets (millions of voxels x 3 at ``full``): one parallel pass, the same
+            # sums in the same order as NumPy's below (its children in C order).
+            return _block_sum(np.ascontiguousarray(values), *shape)
         padded = np.pad(values, pad + [(0, 0)] * (values.ndim - 3))
         split = padded.reshape(shape[0], 2, shape[1], 2, shape[2], 2, *values.shape[3:])
         return split.sum(axis=(1, 3, 5))
 
     coarse_domain = block_sum(domain.astype(np.int8)) > 0
     return coarse_domain, 0.5 * block_sum(weighted_targets), 0.5 * block_sum(weights)
+
+
+@njit(cache=True, parallel=True)
+def _block_sum(values, mx, my, mz):
+    """(mx, my, mz, C) sums of each coarse voxel's (up to) eight children in (NX, NY, NZ,
+    C) ``values``, children in C order (a missing child past an odd edge counts 0)."""
+    nx, ny, nz, channels = values.shape
+    out = np.zeros((mx, my, mz, channels))
+    for i in prange(mx):
+        for j in range(my):
+            for k in range(mz):
+                for x in range(2 * i, min(2 * i + 2, nx)):
+                    for y in range(2 * j, min(2 * j + 2, ny)):
+                        for z in range(2 * k, min(2 * k + 2, nz)):
+                            for c in range(channels):
+                                out[i, j, k, c] += values[x, y, z, c]
+    return out
 
 
 def _prolong(coarse: np.ndarray, coarse_domain: np.ndarray, cells: np.ndarray) -> np.ndarray:
@@ -250,5 +271,23 @@ def solve_smooth_field(domain: np.ndarray, targets: np.ndarray, weights: np.ndar
 
 def normalised(field: np.ndarray) -> np.ndarray:
     """(..., 3) float32 unit vectors of ``field`` (zero where it is zero)."""
+    if field.dtype == np.float64 and field.shape[-1] == 3 and field.flags.c_contiguous:
+        # The fields' hot path (millions of voxels at ``full``): one parallel pass, the
+        # same arithmetic as below.
+        return _normalised(field.reshape(-1, 3)).reshape(field.shape)
     length = np.linalg.norm(field, axis=-1, keepdims=True)
     return np.where(length > 1e-9, field / np.maximum(length, 1e-9), 0.0).astype(np.float32)
+
+
+@njit(cache=True, parallel=True)
+def _normalised(vectors):
+    """(N, 3) float32 ``v / |v|`` of (N, 3) float64 vectors, 0 where ``|v| <= 1e-9``."""
+    out = np.empty(vectors.shape, np.float32)
+    for i in prange(vectors.shape[0]):
+        x, y, z = vectors[i, 0], vectors[i, 1], vectors[i, 2]
+        length = np.sqrt(x * x + y * y + z * z)
+        if length > 1e-9:
+            out[i, 0], out[i, 1], out[i, 2] = x / length, y / length, z / length
+        else:
+            out[i, 0], out[i, 1], out[i, 2] = 0.0, 0.0, 0.0
+    return out

@@ -452,3 +452,56 @@ def test_fill_strands_reach_missed_hair_from_the_scalp(field, head):
                                                     head.scalp.faces)
     assert np.sqrt(squared).max() < 1e-3
     assert head.signed_distance(filled.points.astype(np.float64)).min() > -1e-4
+
+
+def test_normalised_kernel_is_the_numpy_arithmetic_bit_for_bit():
+    """The fields' unit vectors from one numba pass, the same float32 bits as numpy's norm,
+    division and cast, also at zero and just around the 1e-9 cut."""
+    from hairstudio.stages.strands.laplace import normalised
+
+    rng = np.random.default_rng(8)
+    field = rng.standard_normal((9, 10, 11, 3))
+    field[rng.random(field.shape[:3]) < 0.3] = 0.0
+    field[0, 0, :3] = [[1e-10, 0, 0], [3e-10, 4e-10, 0], [6e-10, 8e-10, 0]]
+    length = np.linalg.norm(field, axis=-1, keepdims=True)
+    expected = np.where(length > 1e-9, field / np.maximum(length, 1e-9), 0.0).astype(np.float32)
+    result = normalised(field)
+    assert result.dtype == np.float32
+    np.testing.assert_array_equal(result, expected)
+    # Other inputs (float32, not contiguous) take numpy's path.
+    np.testing.assert_array_equal(normalised(field[::2]), expected[::2])
+
+
+def test_splat_is_numpys_weighted_bincount_bit_for_bit():
+    """The texels' weighted directions summed per voxel in one pass, the same float64
+    sums (in the texels' order) as ``np.bincount`` per channel."""
+    from hairstudio.stages.strands.field import _splat
+
+    rng = np.random.default_rng(9)
+    shape = (7, 8, 9)
+    index = np.stack([rng.integers(0, n, 5000) for n in shape], axis=1)
+    vectors, weights = rng.standard_normal((5000, 3)), rng.random(5000)
+    flat = np.ravel_multi_index(index.T, shape)
+    size = int(np.prod(shape))
+    vector_sum, weight_sum = _splat(shape, index, vectors, weights)
+    for k in range(3):
+        np.testing.assert_array_equal(
+            vector_sum[..., k].ravel(), np.bincount(flat, weights=weights * vectors[:, k], minlength=size))
+    np.testing.assert_array_equal(weight_sum.ravel(), np.bincount(flat, weights=weights, minlength=size))
+
+
+@pytest.mark.parametrize("shape", [(9, 10, 7), (8, 8, 8)])
+def test_coarsening_sums_the_children_as_numpy_does(shape):
+    """The multigrid's coarser targets from one numba pass: NumPy's block sums bit for
+    bit, odd edges included."""
+    from hairstudio.stages.strands.laplace import _coarsen
+
+    rng = np.random.default_rng(10)
+    domain = rng.random(shape) < 0.6
+    targets, weights = rng.standard_normal(shape + (3,)), rng.random(shape)
+    coarse_domain, coarse_targets, coarse_weights = _coarsen(domain, targets, weights)
+    pad = [(0, s % 2) for s in shape]
+    half = tuple((s + s % 2) // 2 for s in shape)
+    split = np.pad(targets, pad + [(0, 0)]).reshape(half[0], 2, half[1], 2, half[2], 2, 3)
+    np.testing.assert_array_equal(coarse_targets, 0.5 * split.sum(axis=(1, 3, 5)))
+    assert coarse_domain.shape == coarse_weights.shape == half
