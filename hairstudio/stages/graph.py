@@ -74,7 +74,9 @@ def preset_params(preset: str) -> dict:
     return {
         "segment": SegmentParams(),
         "cameras": CamerasParams(),
-        "photo_orientation": PhotoOrientationParams(),
+        # 16 orientations at ``preview``: the same curls and alignment (issue 13's nine
+        # cases within 0.03 degrees), 0.72 -> 0.42 s of the worker thread's time.
+        "photo_orientation": PhotoOrientationParams(orientations=32 if full else 16),
         "retrieve": RetrieveParams(resolution=256 if full else 160, voxel_count=100 if full else 64),
         "smooth": SmoothParams(resolution=100 if full else 64, sigma_fraction=0.015),
         "deform": DeformParams(),

@@ -27,7 +27,7 @@ from hairstudio.core.stage import Progress, Stage
 from hairstudio.render import dilate_texture, rasterize_mesh
 from hairstudio.stages.orientation.direction_texture import orientation_on_surface
 from hairstudio.stages.orientation.disambiguate import growth_prior_field, solve_signs
-from hairstudio.stages.orientation.gabor import orientation_field
+from hairstudio.stages.orientation.gabor import ORIENTATIONS, orientation_field
 from hairstudio.stages.orientation.model_prior import (carry_points, model_prior_field,
                                                        strand_segments)
 from hairstudio.stages.inputs.projection import sample_bilinear, view_weights
@@ -212,7 +212,8 @@ def slide_onto_tangent_plane(vectors: np.ndarray, camera, normals: np.ndarray) -
 
 
 def orientation_in_mask(image: np.ndarray, hair_mask: np.ndarray, iterations: int,
-                        margin: int = 24) -> tuple[np.ndarray, np.ndarray]:
+                        margin: int = 24, orientations: int = ORIENTATIONS
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`orientation_field` over the hair mask's bounding box only (zero elsewhere)."""
     rows, cols = np.nonzero(hair_mask)
     top, bottom = max(0, rows.min() - margin), min(hair_mask.shape[0], rows.max() + margin + 1)
@@ -220,7 +221,7 @@ def orientation_in_mask(image: np.ndarray, hair_mask: np.ndarray, iterations: in
     angle = np.zeros(hair_mask.shape, dtype=np.float32)
     confidence = np.zeros(hair_mask.shape, dtype=np.float32)
     angle[top:bottom, left:right], confidence[top:bottom, left:right] = orientation_field(
-        image[top:bottom, left:right], iterations)
+        image[top:bottom, left:right], iterations, orientations)
     return angle, confidence
 
 

@@ -26,9 +26,12 @@ class PhotoOrientationParams:
     ----------
     iterations : int, default: 1
         Passes of the Gabor bank; each later one filters the previous one's confidence.
+    orientations : int, default: 32
+        Orientations of the bank (the peak is refined between them).
     """
 
     iterations: int = 1
+    orientations: int = 32
 
 
 def view_orientations(capture, masks, iterations: int = 1) -> dict:
@@ -50,10 +53,12 @@ def view_orientations(capture, masks, iterations: int = 1) -> dict:
         list(masks))))
 
 
-def doubled_orientation(image: np.ndarray, hair_mask: np.ndarray, iterations: int) -> np.ndarray:
+def doubled_orientation(image: np.ndarray, hair_mask: np.ndarray, iterations: int,
+                        orientations: int = 32) -> np.ndarray:
     """(2, H, W) float32 ``(cos, sin)`` of twice one photo's Gabor angle times its
     confidence, zero outside ``hair_mask``."""
-    angle, confidence = orientation_in_mask(image, hair_mask, iterations)
+    angle, confidence = orientation_in_mask(image, hair_mask, iterations,
+                                            orientations=orientations)
     weight = np.where(hair_mask, np.clip(confidence, 0.0, 1.0), 0.0).astype(np.float32)
     return np.stack([weight * np.cos(2 * angle), weight * np.sin(2 * angle)])
 
@@ -74,5 +79,5 @@ class PhotoOrientation(Stage):
         for step, name in enumerate(masks):
             yield Progress(step / len(masks), f"Gabor orientation of the {name} photo")
             views[name] = doubled_orientation(capture.view(name).image, masks[name],
-                                              params.iterations)
+                                              params.iterations, params.orientations)
         return views

@@ -20,12 +20,16 @@ def strand_image(angle_degrees, size=96, spacing=5, seed=0):
     return image
 
 
+@pytest.mark.parametrize("orientations", [32, 16])
 @pytest.mark.parametrize("degrees", [0, 20, 45, 72, 90, 135, 170])
-def test_orientation_of_straight_strands_within_two_degrees(degrees):
-    angle, confidence = orientation_field(strand_image(degrees))
+def test_orientation_of_straight_strands_within_two_degrees(degrees, orientations):
+    """Also with 16 orientations (``preview``'s photos): the peak is refined between the
+    bins (20, 72 and 170 degrees lie between them), a little less well (170: 2.2 degrees
+    against 1.1)."""
+    angle, confidence = orientation_field(strand_image(degrees), orientations=orientations)
     centre = angle[30:66, 30:66]
     error = np.abs((centre - np.deg2rad(degrees) + np.pi / 2) % np.pi - np.pi / 2)
-    assert np.rad2deg(np.median(error)) < 2.0
+    assert np.rad2deg(np.median(error)) < (2.0 if orientations == 32 else 2.5)
     assert ((angle >= 0) & (angle < np.pi)).all()
     assert confidence[30:66, 30:66].mean() > 0.1
 
