@@ -318,26 +318,30 @@ def texel_normals(mesh: TriangleMesh, face_id, bary) -> np.ndarray:
 
 
 def nearest_valid_texels(valid: np.ndarray, pixels: float):
-    """The empty texels within ``pixels`` of a valid one, and the nearest valid texel of each.
+    """Empty texels near a valid one, and a nearest valid texel of each.
 
-    OpenCV's labelled distance transform (a 5 x 5 chamfer mask; its nearest texel is the
-    exact one for about 94 % of the texels, else one a fraction of a texel farther) and
-    the exact distance to that texel: about 17 times as fast as SciPy's exact transform
-    on a 2048 texture (0.04 s against 0.7 s).
+    OpenCV's labelled distance transform (a 5 x 5 chamfer mask; its texel is the exact
+    nearest for about 94 % of the texels, else one a fraction of a texel farther) and the
+    exact distance to that texel: about 5 times as fast as SciPy's exact transform on a
+    2048 texture (0.15 s against 0.7 s).
 
     Parameters
     ----------
-    valid : (S, S) bool, not all true and not all false
+    valid : (S, S) bool, with at least one true
     pixels : float
-        Largest Euclidean distance, texels.
+        Largest Euclidean distance to the texel found, texels.
 
     Returns
     -------
     grow : (S, S) bool
-        The empty texels within ``pixels``.
+        The empty texels whose texel found is within ``pixels``: those within ``pixels``
+        of a valid texel but for a few right at the limit (99.5 % of them on an atlas).
     rows, cols : (K,) int64
         The nearest valid texel of each ``grow`` texel (row-major order).
     """
+    valid = np.asarray(valid, dtype=bool)
+    if not valid.any():
+        raise ValueError("nearest_valid_texels needs at least one valid texel")
     empty = np.ascontiguousarray(~valid, dtype=np.uint8)
     _, labels = cv2.distanceTransformWithLabels(empty, cv2.DIST_L2, cv2.DIST_MASK_5,
                                                 labelType=cv2.DIST_LABEL_PIXEL)
@@ -353,7 +357,8 @@ def nearest_valid_texels(valid: np.ndarray, pixels: float):
 
 
 def dilate_texture(texture, valid, pixels: int = 4) -> tuple[np.ndarray, np.ndarray]:
-    """Grow chart borders outward, copying the nearest valid texel.
+    """Grow chart borders outward, copying a nearest valid texel
+    (:func:`nearest_valid_texels`).
 
     Bilinear or mipmapped lookups near a chart's edge then read chart colours instead of the
     empty gutter, which hides seams.

@@ -430,8 +430,9 @@ def orientation_on_surface(surface, texture, pixel_spacing: float,
     plan += [("confidence", coarse)] * max(0, passes - len(plan))
     results = []
     signal = None
-    # The taps' walks across seams, made once per spacing (the passes at one share them).
-    walks = {}
+    # The taps' walks across seams, made once per spacing: the passes at one spacing are
+    # consecutive in the plan and share them; the table of an earlier spacing is dropped.
+    walks, walks_spacing = None, None
     neighbours = _vote_neighbours(rows, cols, faces, t, b, unit_steps * coarse, *tables,
                                   texel_sample, coarse, v_taps)
     for k, (source, spacing) in enumerate(plan):
@@ -440,9 +441,10 @@ def orientation_on_surface(surface, texture, pixel_spacing: float,
         if source == "texture":
             signal = prefilter(texture.color, texture.covered, spacing / texel)
         steps = unit_steps * spacing
-        if spacing not in walks:
-            walks[spacing] = _tap_walks(rows, cols, faces, t, b, steps, *tables, spacing, taps)
-        phi, spread, peak = _tangent_gabor(rows, cols, steps, texel_chart, *walks[spacing],
+        if spacing != walks_spacing:
+            walks, walks_spacing = None, spacing
+            walks = _tap_walks(rows, cols, faces, t, b, steps, *tables, spacing, taps)
+        phi, spread, peak = _tangent_gabor(rows, cols, steps, texel_chart, *walks,
                                            signal, taps, weights, angles)
         raw = (np.cos(phi)[:, None] * t + np.sin(phi)[:, None] * b).astype(np.float32)
         mean, coherence, _ = _tangent_vote(t, b, neighbours, raw, spread, v_weights)

@@ -32,11 +32,13 @@ def _kernels(orientations: int) -> tuple[np.ndarray, list[np.ndarray]]:
 
 
 def bank_responses(signal: np.ndarray, kernels: list[np.ndarray]) -> np.ndarray:
-    """``|signal * kernel|`` for every kernel of the bank, by one FFT of the signal.
+    """The absolute correlation of ``signal`` with every kernel of the bank, by one FFT
+    of the signal.
 
-    What ``cv2.filter2D`` gives (correlation, reflected border ``BORDER_REFLECT_101``) to
-    float32 rounding, about twice as fast for the 32 kernels of 17 x 17: the signal's
-    spectrum is made once, not once per kernel.
+    What ``cv2.filter2D`` gives (correlation, reflected border ``BORDER_REFLECT_101``) up
+    to the float32 FFT's rounding (about 1e-7 of the largest response, so a flat region's
+    near-ties may peak at another orientation), faster for the 32 kernels of 17 x 17: the
+    signal's spectrum is made once, not once per kernel.
 
     Parameters
     ----------

@@ -15,6 +15,7 @@ import numpy as np
 
 from hairstudio.core.parallel import each_view_in_parallel
 from hairstudio.core.stage import Progress, Stage
+from hairstudio.stages.orientation.gabor import ORIENTATIONS
 from hairstudio.stages.orientation.orient import orientation_in_mask
 
 
@@ -31,7 +32,7 @@ class PhotoOrientationParams:
     """
 
     iterations: int = 1
-    orientations: int = 32
+    orientations: int = ORIENTATIONS
 
 
 def view_orientations(capture, masks, iterations: int = 1) -> dict:
@@ -54,7 +55,7 @@ def view_orientations(capture, masks, iterations: int = 1) -> dict:
 
 
 def doubled_orientation(image: np.ndarray, hair_mask: np.ndarray, iterations: int,
-                        orientations: int = 32) -> np.ndarray:
+                        orientations: int = ORIENTATIONS) -> np.ndarray:
     """(2, H, W) float32 ``(cos, sin)`` of twice one photo's Gabor angle times its
     confidence, zero outside ``hair_mask``."""
     angle, confidence = orientation_in_mask(image, hair_mask, iterations,

@@ -117,24 +117,26 @@ def _splat(volume_shape, index: np.ndarray, vectors: np.ndarray, weights: np.nda
     """Weighted sums of vectors per voxel: ((NX, NY, NZ, 3), (NX, NY, NZ)).
 
     One serial pass in the points' order: the sums of ``np.bincount`` with
-    ``weights * vectors[:, k]`` bit for bit, without its four passes (millions of texels).
+    ``weights * vectors[:, k]`` bit for bit (the products made in the inputs' dtype, as
+    those weights were), without its four passes (millions of texels).
     """
     flat = np.ravel_multi_index(index.T, volume_shape)
     size = int(np.prod(volume_shape))
+    weighted = np.asarray(weights)[:, None] * np.asarray(vectors)
     vector_sum = np.zeros((size, 3))
     weight_sum = np.zeros(size)
-    _splat_sums(flat, np.ascontiguousarray(vectors, np.float64),
+    _splat_sums(flat, np.ascontiguousarray(weighted, np.float64),
                 np.ascontiguousarray(weights, np.float64), vector_sum, weight_sum)
     return vector_sum.reshape(volume_shape + (3,)), weight_sum.reshape(volume_shape)
 
 
 @njit(cache=True)
-def _splat_sums(flat, vectors, weights, vector_sum, weight_sum):
+def _splat_sums(flat, weighted, weights, vector_sum, weight_sum):
     for i in range(len(flat)):
-        cell, w = flat[i], weights[i]
+        cell = flat[i]
         for k in range(3):
-            vector_sum[cell, k] += w * vectors[i, k]
-        weight_sum[cell] += w
+            vector_sum[cell, k] += weighted[i, k]
+        weight_sum[cell] += weights[i]
 
 
 def solve_direction_field(domain: np.ndarray, targets: np.ndarray, weights: np.ndarray,

@@ -148,13 +148,15 @@ GUTTER_TEXELS = 8
 
 
 def gutter_indices(valid: np.ndarray, pixels: int) -> tuple[np.ndarray, np.ndarray]:
-    """Empty texels within ``pixels`` of a chart and the nearest chart texel of each.
+    """Empty texels within ``pixels`` of a chart and a nearest chart texel of each
+    (:func:`~hairstudio.render.mesh_render.nearest_valid_texels`).
 
     Returns
     -------
     empty, nearest : (K,) int64
         Flat indices into the (S, S) texture.
     """
+    valid = np.asarray(valid, dtype=bool)
     if valid.all() or not valid.any():
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     grow, rows, cols = nearest_valid_texels(valid, pixels)

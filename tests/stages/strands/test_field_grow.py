@@ -472,15 +472,18 @@ def test_normalised_kernel_is_the_numpy_arithmetic_bit_for_bit():
     np.testing.assert_array_equal(normalised(field[::2]), expected[::2])
 
 
-def test_splat_is_numpys_weighted_bincount_bit_for_bit():
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_splat_is_numpys_weighted_bincount_bit_for_bit(dtype):
     """The texels' weighted directions summed per voxel in one pass, the same float64
-    sums (in the texels' order) as ``np.bincount`` per channel."""
+    sums (in the texels' order) as ``np.bincount`` per channel, also for float32 texels
+    (the direction texture's), whose products numpy rounds to float32 first."""
     from hairstudio.stages.strands.field import _splat
 
     rng = np.random.default_rng(9)
     shape = (7, 8, 9)
     index = np.stack([rng.integers(0, n, 5000) for n in shape], axis=1)
-    vectors, weights = rng.standard_normal((5000, 3)), rng.random(5000)
+    vectors = rng.standard_normal((5000, 3)).astype(dtype)
+    weights = rng.random(5000).astype(dtype)
     flat = np.ravel_multi_index(index.T, shape)
     size = int(np.prod(shape))
     vector_sum, weight_sum = _splat(shape, index, vectors, weights)
