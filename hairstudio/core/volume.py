@@ -130,6 +130,25 @@ class Volume:
         return np.where(length > 0.1, gradient / np.maximum(length, 1e-12), away)
 
 
+def sample_clamped(values: np.ndarray, coordinates: np.ndarray) -> np.ndarray:
+    """Trilinear samples at voxel coordinates, clamped to the grid: what
+    ``scipy.ndimage.map_coordinates(order=1, mode="nearest")`` gives per channel, in one
+    parallel pass (:func:`trilinear_into`).
+
+    Parameters
+    ----------
+    values : (NX, NY, NZ) or (NX, NY, NZ, C) float array
+    coordinates : (N, 3) float, voxels (index space: voxel centres at whole numbers)
+
+    Returns
+    -------
+    (N,) or (N, C) float64
+    """
+    clamped = np.clip(np.asarray(coordinates, np.float64), 0.0,
+                      np.asarray(values.shape[:3], np.float64) - 1.0)
+    return Volume(np.ascontiguousarray(values), np.zeros(3), 1.0).sample(clamped)
+
+
 @njit(cache=True, inline="always")
 def trilinear_into(values, origin, spacing, fill, px, py, pz, out, row):
     """``out[row, :]``: the trilinear sample of (NX, NY, NZ, C) ``values`` at one world point

@@ -30,7 +30,7 @@ from scipy import ndimage
 from hairstudio.core.parallel import each_view_in_parallel
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.core.strands import Strands
-from hairstudio.core.volume import Volume
+from hairstudio.core.volume import sample_clamped
 from hairstudio.render import srgb_to_linear
 from hairstudio.render.mesh_render import linear_to_srgb, rasterize_mesh
 from hairstudio.render.strand_render import rasterize_strands, render_strands_shaded
@@ -133,12 +133,10 @@ def sample_volume(grid: np.ndarray, origin: np.ndarray, voxel_size: float,
 
     A point outside the grid takes the nearest voxel centres' (``map_coordinates``'
     ``mode="nearest"``): its voxel coordinates are clamped to the grid, then one parallel
-    pass samples the three channels (:func:`~hairstudio.core.volume.trilinear_into`).
+    pass samples the three channels (:func:`~hairstudio.core.volume.sample_clamped`).
     """
     coordinates = (np.asarray(points, np.float64) - origin) / voxel_size
-    np.clip(coordinates, 0.0, np.asarray(grid.shape[:3], np.float64) - 1.0, out=coordinates)
-    values = Volume(np.ascontiguousarray(grid, np.float32), np.zeros(3), 1.0)
-    return values.sample(coordinates).astype(np.float32)
+    return sample_clamped(np.asarray(grid, np.float32), coordinates).astype(np.float32)
 
 
 def strand_colors(strands: Strands, surface, texture, voxel_size: float = 0.004) -> np.ndarray:

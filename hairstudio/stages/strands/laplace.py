@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit, prange
 from scipy import sparse
 
-from hairstudio.core.volume import Volume
+from hairstudio.core.volume import sample_clamped
 
 #: Added to every voxel's constraint weight so that a component with no constraint stays 0.
 REGULARISATION = 1e-6
@@ -199,13 +199,10 @@ def _prolong(coarse: np.ndarray, coarse_domain: np.ndarray, cells: np.ndarray) -
     -------
     (n, C) float64
     """
-    # map_coordinates(order=1, mode="nearest") of every channel and of the domain in one
-    # parallel pass: the coordinates clamped to the grid, then trilinear (the support as
-    # float32, as map_coordinates gives it for a float32 volume).
-    coords = np.clip((cells - 0.5) / 2.0, 0.0, np.asarray(coarse_domain.shape, np.float64) - 1.0)
-    support = Volume(coarse_domain.astype(np.float32), np.zeros(3), 1.0).sample(coords)
-    support = support.astype(np.float32)
-    values = Volume(np.ascontiguousarray(coarse, np.float64), np.zeros(3), 1.0).sample(coords)
+    # The support as float32, as map_coordinates gives it for a float32 volume.
+    coords = (cells - 0.5) / 2.0
+    support = sample_clamped(coarse_domain.astype(np.float32), coords).astype(np.float32)
+    values = sample_clamped(np.asarray(coarse, np.float64), coords)
     out = values / np.maximum(support, 1e-6)[:, None]
     out[support < 1e-6] = 0.0
     return out
