@@ -18,7 +18,9 @@ so one phase per strand fits only its first few centimetres). Strands no view se
 the phases of the seen strand rooted nearest (curls come in clumps that share a phase).
 Whether hair curls at all is told from the photos alone (:func:`orientation_coherence`:
 curls turn the orientation within a few millimetres), and ``min_gain`` asks the chosen
-curl to explain the photos at least that much better than straight strands.
+curl to explain the photos at least that much better than straight strands. Where a view
+from all round the hair would see a curl whose phase no photo fixed, it is flattened
+(:func:`fade_where_seen`).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from scipy.spatial import cKDTree
 
 from hairstudio.core.camera import Camera
 from hairstudio.core.strands import Strands
-from hairstudio.render import render_strands_depth
+from hairstudio.render import rasterize_strands, render_mesh_depth, render_strands_depth
 from hairstudio.stages.inputs.projection import occluder_depth
 from hairstudio.stages.strands.skinning import padded
 
@@ -112,24 +114,46 @@ def near_front(strands: Strands, cameras: dict, front: np.ndarray, reach: float)
 
 
 def curl_frames(points: np.ndarray, counts: np.ndarray, head):
-    """Tangents' ``side`` and ``outward`` unit vectors on the padded ``(F, L, 3)`` grid."""
+    """Tangents' ``side`` and ``outward`` unit vectors on the padded ``(F, L, 3)`` grid
+    (zero on the padding and on strands of one vertex)."""
     F, L, _ = points.shape
     live = np.arange(L)[None, :] < counts[:, None]
-    tangent = np.zeros_like(points)
-    tangent[:, 1:-1] = points[:, 2:] - points[:, :-2]
-    tangent[:, 0] = points[:, 1] - points[:, 0]
-    rows, last = np.arange(F), np.maximum(counts - 1, 1)
-    tangent[rows, last] = points[rows, last] - points[rows, last - 1]
-    tangent /= np.maximum(np.linalg.norm(tangent, axis=2, keepdims=True), 1e-12)
     # Outward: the head's distance gradient, away from its centre where that vanishes.
-    gradient = head.signed_distance_volume().gradient_direction(points[live], head.centre)
-    outward = np.zeros_like(points)
-    outward[live] = gradient
-    side = np.cross(tangent, outward)
-    side /= np.maximum(np.linalg.norm(side, axis=2, keepdims=True), 1e-12)
-    outward = np.cross(side, tangent)
+    gradient = np.zeros_like(points)
+    gradient[live] = head.signed_distance_volume().gradient_direction(points[live], head.centre)
+    side, outward = np.zeros_like(points), np.zeros_like(points)
+    _curl_frames(np.ascontiguousarray(points, dtype=np.float64), np.asarray(counts, np.int64),
+                 gradient, side, outward)
     return side, outward
 
+
+@njit(cache=True, parallel=True)
+def _curl_frames(points, counts, gradient, side, outward):
+    """:func:`curl_frames` into ``side`` and ``outward``: the tangent by central
+    differences (one-sided at the ends), ``side = tangent x gradient`` and ``outward =
+    side x tangent``, all unit."""
+    for f in prange(points.shape[0]):
+        n = counts[f]
+        if n < 2:
+            continue
+        tangent = np.empty(3)
+        for i in range(n):
+            ahead, behind = min(i + 1, n - 1), max(i - 1, 0)
+            for d in range(3):
+                tangent[d] = points[f, ahead, d] - points[f, behind, d]
+            norm = max(math.sqrt(tangent[0] ** 2 + tangent[1] ** 2 + tangent[2] ** 2), 1e-12)
+            for d in range(3):
+                tangent[d] /= norm
+            g = gradient[f, i]
+            sx = tangent[1] * g[2] - tangent[2] * g[1]
+            sy = tangent[2] * g[0] - tangent[0] * g[2]
+            sz = tangent[0] * g[1] - tangent[1] * g[0]
+            norm = max(math.sqrt(sx * sx + sy * sy + sz * sz), 1e-12)
+            sx, sy, sz = sx / norm, sy / norm, sz / norm
+            side[f, i, 0], side[f, i, 1], side[f, i, 2] = sx, sy, sz
+            outward[f, i, 0] = sy * tangent[2] - sz * tangent[1]
+            outward[f, i, 1] = sz * tangent[0] - sx * tangent[2]
+            outward[f, i, 2] = sx * tangent[1] - sy * tangent[0]
 
 @njit(cache=True)
 def _curled(points, side, outward, ramp, arc, f, i, radius, pitch, hand, phase, out):
@@ -383,20 +407,128 @@ def shell_cameras(strands: Strands, pixels_per_metre: float, elevations=(0.0, 50
     return cameras
 
 
-def apply_curls(strands: Strands, fit: CurlFit, head, fade: float, scale=None) -> np.ndarray:
+def curl_offsets(strands: Strands, fit: CurlFit, head, fade: float) -> np.ndarray:
+    """(M, 3) float64 each vertex's displacement by ``fit``'s curl, metres (zero on the
+    strands not curled); the frames of :func:`curl_frames`, strand by strand."""
+    points = strands.points.astype(np.float64)
+    gradient = head.signed_distance_volume().gradient_direction(points, head.centre)
+    out = np.zeros_like(points)
+    _curl_offsets(points, strands.offsets.astype(np.int64), np.ascontiguousarray(gradient),
+                  np.ascontiguousarray(fit.phase, dtype=np.float64), fit.curled.astype(np.bool_),
+                  float(fit.radius), float(fit.pitch), float(fit.hand), float(fade), out)
+    return out
+
+
+@njit(cache=True, parallel=True)
+def _curl_offsets(points, offsets, gradient, phase, curled, radius, pitch, hand, fade, out):
+    """:func:`curl_offsets` into (M, 3) ``out``: ``points`` (M, 3) metres, ``gradient`` the
+    head's outward unit direction at each, ``phase`` (F, L) radians per strand and vertex."""
+    for f in prange(len(offsets) - 1):
+        start, end = offsets[f], offsets[f + 1]
+        if not curled[f] or end - start < 2:
+            continue
+        tangent = np.empty(3)
+        side = np.empty(3)
+        arc = 0.0
+        for i in range(start, end):
+            if i > start:
+                arc += math.sqrt((points[i, 0] - points[i - 1, 0]) ** 2
+                                 + (points[i, 1] - points[i - 1, 1]) ** 2
+                                 + (points[i, 2] - points[i - 1, 2]) ** 2)
+            ahead, behind = min(i + 1, end - 1), max(i - 1, start)
+            if i == start:
+                ahead = start + 1
+            for d in range(3):
+                tangent[d] = points[ahead, d] - points[behind, d]
+            norm = max(math.sqrt(tangent[0] ** 2 + tangent[1] ** 2 + tangent[2] ** 2), 1e-12)
+            for d in range(3):
+                tangent[d] /= norm
+            # side = tangent x outward; outward laid across the tangent = side x tangent.
+            g = gradient[i]
+            side[0] = tangent[1] * g[2] - tangent[2] * g[1]
+            side[1] = tangent[2] * g[0] - tangent[0] * g[2]
+            side[2] = tangent[0] * g[1] - tangent[1] * g[0]
+            norm = max(math.sqrt(side[0] ** 2 + side[1] ** 2 + side[2] ** 2), 1e-12)
+            for d in range(3):
+                side[d] /= norm
+            size = radius * min(arc / max(fade, 1e-9), 1.0)
+            angle = 2.0 * math.pi * arc / pitch + phase[f, i - start]
+            across = size * math.sin(angle)
+            along = hand * size * math.cos(angle)
+            out[i, 0] = across * side[0] + along * (side[1] * tangent[2] - side[2] * tangent[1])
+            out[i, 1] = across * side[1] + along * (side[2] * tangent[0] - side[0] * tangent[2])
+            out[i, 2] = across * side[2] + along * (side[0] * tangent[1] - side[1] * tangent[0])
+
+def apply_curls(strands: Strands, fit: CurlFit, head, fade: float, scale=None,
+                offsets: np.ndarray | None = None) -> np.ndarray:
     """(M, 3) float64 the strands' vertices with ``fit``'s curl on the curled strands.
 
     ``scale`` : (M,) float in [0, 1], optional, multiplies each vertex's curl.
+    ``offsets`` : (M, 3) float64, optional, :func:`curl_offsets`, when the caller has them.
     """
-    points, counts = padded(strands)
-    points = points.astype(np.float64)
-    side, outward = curl_frames(points, counts, head)
-    arc, ramp = arc_and_ramp(points, counts, fade)
-    angle = 2 * np.pi * arc / fit.pitch + fit.phase
-    size = fit.radius * ramp * fit.curled[:, None]
-    offset = (size * np.sin(angle))[..., None] * side + (fit.hand * size * np.cos(angle))[..., None] * outward
-    column = np.arange(strands.n_points) - np.repeat(strands.offsets[:-1], strands.counts)
-    offset = offset[strands.strand_index(), column]
+    offset = curl_offsets(strands, fit, head, fade) if offsets is None else offsets
     if scale is not None:
-        offset *= np.asarray(scale, dtype=np.float64)[:, None]
+        offset = offset * np.asarray(scale, dtype=np.float64)[:, None]
     return strands.points.astype(np.float64) + offset
+
+def seen_vertices(strands: Strands, cameras: dict, head_depths: list, width_px: float = 1.5) -> np.ndarray:
+    """(M,) bool: the vertices of the segments drawn front-most, in front of the head, at
+    some pixel of some camera (lines ``width_px`` wide; ``head_depths`` the head's
+    :func:`~hairstudio.render.render_mesh_depth` in each of ``cameras``, in order)."""
+    seen = np.zeros(strands.n_points, dtype=bool)
+    segments = np.ascontiguousarray(strands.segments(), dtype=np.int64)
+    for camera, head_depth in zip(cameras.values(), head_depths):
+        frame = rasterize_strands(strands, camera, width_px, segments)
+        shown = (frame.segment_id >= 0) & (frame.depth <= head_depth)
+        seen[segments[frame.segment_id[shown]].ravel()] = True
+    return seen
+
+
+@njit(cache=True, parallel=True)
+def steps_from_seen(offsets, seen, out):
+    """Per vertex, the vertices along its strand to the nearest ``seen`` one.
+
+    Parameters
+    ----------
+    offsets : (F + 1,) int64
+    seen : (M,) bool
+    out : (M,) float64, out
+        0 on a seen vertex, inf on a strand with none.
+    """
+    for f in prange(len(offsets) - 1):
+        run = np.inf
+        for i in range(offsets[f], offsets[f + 1]):
+            run = 0.0 if seen[i] else run + 1.0
+            out[i] = run
+        run = np.inf
+        for i in range(offsets[f + 1] - 1, offsets[f] - 1, -1):
+            run = 0.0 if seen[i] else run + 1.0
+            out[i] = min(out[i], run)
+
+
+def fade_where_seen(strands: Strands, offsets: np.ndarray, head, scale: np.ndarray,
+                    passes: int, fade_vertices: int, pixels_per_metre: float) -> np.ndarray:
+    """(M,) float64 ``scale`` (as :func:`apply_curls` takes it), lowered to 0 on the curled
+    vertices a view from all round the hair would see and back up over ``fade_vertices``
+    along the strand (``offsets`` from :func:`curl_offsets`).
+
+    A curl's phase is fitted where an input view sees it; elsewhere it is carried along the
+    strand or taken from a neighbour, and is no nearer the truth's than chance. A curl off
+    the truth's by chance turns the strand's drawn orientation farther from it than no
+    curl does, and the hair's front layer has gaps: views between the photos see curled
+    vertices well behind the front through them (issue 13's curly case at ``full``: 10-16 %
+    of the pixels of every view). Each pass curls the strands, draws them from
+    :func:`shell_cameras` at ``pixels_per_metre`` and flattens the curl where it shows, so
+    what the next pass sees is the curl the last one left.
+    """
+    around = shell_cameras(strands, pixels_per_metre)
+    head_depths = [render_mesh_depth(head.occluder, camera) for camera in around.values()]
+    scale = np.asarray(scale, dtype=np.float64).copy()
+    steps = np.empty(strands.n_points)
+    points = strands.points.astype(np.float64)
+    for _ in range(passes):
+        curled = Strands((points + offsets * scale[:, None]).astype(np.float32), strands.offsets)
+        steps_from_seen(strands.offsets.astype(np.int64), seen_vertices(curled, around, head_depths),
+                        steps)
+        np.minimum(scale, np.clip(steps / max(fade_vertices, 1), 0.0, 1.0), out=scale)
+    return scale

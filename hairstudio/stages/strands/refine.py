@@ -17,7 +17,8 @@ one helix radius, pitch and handedness for the hair and each strand's phase alon
 to the input views' Gabor orientation where a view sees the strand, the nearest seen
 strand's elsewhere; nothing when a helix explains the photos no better than straight
 strands. The curl fades out toward the hair's front, where a curl a few millimetres off the
-photo's costs more orientation error than it gains in strand accuracy.
+photo's costs more orientation error than it gains in strand accuracy, and wherever a view
+from all round the hair sees it through the front layer's gaps.
 
 ``photo_align`` (``paper``): last, the strands each input view sees are turned along that
 photo's orientation, as little as they can (:mod:`hairstudio.stages.strands.photo_align`):
@@ -41,9 +42,10 @@ from hairstudio.stages.orientation.photo_orientation import view_orientations
 from hairstudio.stages.strands.field import FIELD_METHODS
 from hairstudio.stages.strands.helix import helix_detail_kernel, pitch_grid
 from hairstudio.stages.strands.photo_align import align_to_photos
-from hairstudio.stages.strands.photo_curls import (apply_curls, depth_below_front, fit_curls,
-                                                    front_depths, orientation_coherence,
-                                                    shell_cameras)
+from hairstudio.stages.strands.photo_curls import (apply_curls, curl_offsets,
+                                                    depth_below_front, fade_where_seen,
+                                                    fit_curls, front_depths,
+                                                    orientation_coherence, shell_cameras)
 
 #: Resolution of the views all round the hair that tell how deep a vertex lies, pixels per
 #: metre (1 mm, below the curl's few millimetres).
@@ -121,6 +123,21 @@ class RefineParams:
         0.205 / 0.740 with the input views' fronts only, 0.003 28.5 / 0.202 / 0.728,
         0.006 27.8 / 0.201 / 0.716; the curls' phases are not where the photos' are to a
         millimetre, and a front-most curl off the photo's costs orientation.
+    curl_hide_passes : int, default: 3
+        Passes of :func:`~hairstudio.stages.strands.photo_curls.fade_where_seen`: the curl
+        is flattened on the vertices views from all round would see through the front
+        layer's gaps, where its phase is chance (0: never). Issue 13's curly case at
+        ``full`` (input / held-out orientation error, F1 at 2 / 4 mm): 0 passes 24.74 /
+        26.03 / 0.360 / 0.861, 1 pass (no fade along the strand) 24.52 / 25.72 / 0.357 /
+        0.858, 2 passes 24.25 / 25.46 / 0.352 / 0.851, 3 passes 24.13 / 25.33 / 0.349 /
+        0.847, and with the fade over 4 vertices 23.99 / 25.20 / 0.340 / 0.832; no
+        refinement 24.87 / 25.41 / 0.184 / 0.575. With the fade and no front margin
+        24.20 / 25.38 / 0.336 / 0.821.
+    curl_hide_fade : int, default: 4
+        Vertices along the strand over which the curl comes back beside a flattened one
+        (no kink where it stops).
+    curl_hide_pixels_per_metre : float, default: 2000
+        Resolution of those views (0.5 mm pixels, strands 0.75 mm wide: issue 13's photos).
     photo_align : bool, default: True
         ``paper``: turn what the input views see along the photos' orientation
         (:mod:`hairstudio.stages.strands.photo_align`). Issue 13's nine cases at
@@ -190,6 +207,9 @@ class RefineParams:
     curl_depth_tolerance: float = 0.002
     curl_front_margin: float = 0.006
     curl_front_fade: float = 0.006
+    curl_hide_passes: int = 3
+    curl_hide_fade: int = 4
+    curl_hide_pixels_per_metre: float = 2000.0
     photo_align: bool = True
     align_scale: float = 0.006
     align_stiffness: float = 1e-4
@@ -310,7 +330,11 @@ def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: R
     below = depth_below_front(strands, around, front_depths(strands, around, head))
     scale = np.clip((below - params.curl_front_margin) / max(params.curl_front_fade, 1e-9),
                     0.0, 1.0)
-    moved = off_head_from_roots(apply_curls(strands, fit, head, params.curl_fade, scale),
+    offsets = curl_offsets(strands, fit, head, params.curl_fade)
+    if params.curl_hide_passes > 0:
+        scale = fade_where_seen(strands, offsets, head, scale, params.curl_hide_passes,
+                                params.curl_hide_fade, params.curl_hide_pixels_per_metre)
+    moved = off_head_from_roots(apply_curls(strands, fit, head, params.curl_fade, scale, offsets),
                                 strands, head, params.head_margin)
     guides, filled = split_hair(hair, Strands(moved.astype(np.float32), strands.offsets.copy()))
     return guides, filled, stats
@@ -381,7 +405,7 @@ def split_hair(hair: SkinnedHair, strands: Strands) -> tuple[Strands, Strands]:
 class Refine(Stage):
     """Strand detail: piecewise helices (``paper``) or smoothing (``simple``)."""
 
-    name, version = "refine", 9
+    name, version = "refine", 10
     inputs = ("strands", "field", "head", "capture", "masks", "cameras", "photo_orientation")
     Params = RefineParams
 

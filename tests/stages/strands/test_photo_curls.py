@@ -14,8 +14,9 @@ curls.
 import numpy as np
 
 from hairstudio.core.strands import Strands
-from hairstudio.stages.strands.photo_curls import (CurlFit, apply_curls, fit_curls,
-                                                    orientation_coherence)
+from hairstudio.stages.strands.photo_curls import (CurlFit, apply_curls, curl_offsets,
+                                                    fade_where_seen, fit_curls,
+                                                    orientation_coherence, steps_from_seen)
 from strand_views import SIZE, agreement, cameras_for, orientation_maps
 
 FIT = dict(radii=(0.003, 0.006), pitches=(0.03, 0.04), hands=(-1, 1), phase_count=12,
@@ -64,3 +65,39 @@ def test_coherence_is_lower_where_the_hair_curls(head, straight):
     curly = orientation_coherence(orientation_maps(curled(straight, head, 0.006, 0.04, 1), cameras),
                                   masks, cameras, 0.004)
     assert curly < plain - 0.1, (plain, curly)
+
+
+def test_steps_from_seen_count_along_each_strand_only():
+    offsets = np.array([0, 6, 9, 11], dtype=np.int64)
+    seen = np.array([0, 0, 1, 0, 0, 1, 0, 0, 0, 1, 0], dtype=bool)
+    steps = np.empty(len(seen))
+    steps_from_seen(offsets, seen, steps)
+    # The middle strand sees nothing: the first strand's seen tip is not its neighbour.
+    assert steps.tolist() == [2, 1, 0, 1, 1, 0, np.inf, np.inf, np.inf, 0, 1]
+
+
+def test_curls_views_from_all_round_would_see_are_flattened(head, straight):
+    """An outer layer of strands hides an inner one 8 mm nearer the scalp: the outer
+    layer's curl goes, the inner layer's stays, and nowhere does the curl end in a kink."""
+    roots = straight.points[straight.offsets[:-1]].astype(np.float64)
+    inward = head.centre - roots
+    inward[:, 1] = 0.0
+    inward /= np.linalg.norm(inward, axis=1, keepdims=True)
+    inner_points = straight.points.astype(np.float64) + 0.008 * np.repeat(inward, straight.counts, axis=0)
+    both = Strands(np.concatenate([straight.points, inner_points.astype(np.float32)]),
+                   np.concatenate([straight.offsets, straight.offsets[-1] + straight.offsets[1:]]))
+    length = int(both.counts.max())
+    fit = CurlFit(0.003, 0.04, 1, np.zeros((len(both), length)), np.ones(len(both), bool), 0.3)
+    fade_vertices = 4
+    # 5 mm pixels, strands 7.5 mm wide: the outer layer's 12 mm spacing is almost closed.
+    offsets = curl_offsets(both, fit, head, FIT["fade"])
+    scale = fade_where_seen(both, offsets, head, np.ones(both.n_points), passes=3,
+                            fade_vertices=fade_vertices, pixels_per_metre=200.0)
+    outer, inner = scale[:straight.n_points], scale[straight.n_points:]
+    assert np.mean(outer == 0.0) > 0.6, np.mean(outer == 0.0)
+    assert np.mean(inner) > 2 * np.mean(outer) and np.mean(inner > 0.5) > 0.25, (np.mean(inner), np.mean(outer))
+    # The curl comes back over fade_vertices, never in one step.
+    first = np.zeros(both.n_points, dtype=bool)
+    first[both.offsets[:-1]] = True
+    rise = np.diff(scale)[~first[1:]]
+    assert rise.max() <= 1.0 / fade_vertices + 1e-9 and rise.min() >= -1.0 / fade_vertices - 1e-9
