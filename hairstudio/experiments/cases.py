@@ -39,6 +39,10 @@ STYLES = {
                        wave_amplitude=0.004, wave_period=0.04, clump_radius=0.012),
     "sample-wavy": dict(length=0.2, parting="side", parting_offset=0.03, volume=0.014,
                         wave_amplitude=0.005, wave_period=0.045, clump_radius=0.012),
+    # Kept aside for the curls from the photos (measured, never tuned on): tighter and
+    # longer than "curly", parted in the centre.
+    "curly-tight": dict(length=0.22, parting="centre", curl=True, wave_amplitude=0.005,
+                        wave_period=0.03, volume=0.016, clump_radius=0.01),
     # Long enough to rest on the shoulders; framed to show them (BODY_CASES).
     "shoulders": dict(length=0.42, parting="centre", volume=0.014, drape="front",
                       wave_amplitude=0.003, wave_period=0.06),

@@ -47,13 +47,15 @@ GRAPH = {
     "smooth": (Smooth(), {"model": "retrieve"}),
     "deform": (Deform(), {"smoothed": "smooth", "masks": "segment"}),
     "clip": (Clip(), {"deformed": "deform", "masks": "segment"}),
+    # On a worker thread from here on, beside remesh (pymeshlab's remeshing runs on one
+    # core) and the stages after it; refine's curls need it. `preview`, in one process
+    # alternating with the old place (beside field, guides and grow): 8.34 / 8.26 s ->
+    # 8.21 / 8.03 s.
+    "photo_orientation": (PhotoOrientation(), {"masks": "segment"}),
     "remesh": (Remesh(), {"clipped": "clip"}),
     "synthesize": (Synthesize(), {"surface": "remesh", "masks": "segment"}),
     "orient": (Orient(), {"surface": "remesh", "texture": "synthesize", "masks": "segment",
                           "model": "retrieve", "smoothed": "smooth", "deformed": "deform"}),
-    # On a worker thread beside field, guides and grow, which leave a core idle; refine's
-    # curls need it.
-    "photo_orientation": (PhotoOrientation(), {"masks": "segment"}),
     "field": (Field(), {"deformed": "deform", "surface": "remesh", "directions": "orient",
                         "masks": "segment"}),
     "guides": (Guides(), {}),

@@ -34,6 +34,7 @@ from numba import njit, prange
 from scipy.spatial import cKDTree
 
 from hairstudio.core.camera import Camera
+from hairstudio.core.parallel import in_parallel
 from hairstudio.core.strands import Strands
 from hairstudio.render import rasterize_strands, render_mesh_depth, render_strands_depth
 from hairstudio.stages.inputs.projection import occluder_depth
@@ -474,15 +475,20 @@ def apply_curls(strands: Strands, fit: CurlFit, head, fade: float, scale=None,
 def seen_vertices(strands: Strands, cameras: dict, head_depths: list, width_px: float = 1.5) -> np.ndarray:
     """(M,) bool: the vertices of the segments drawn front-most, in front of the head, at
     some pixel of some camera (lines ``width_px`` wide; ``head_depths`` the head's
-    :func:`~hairstudio.render.render_mesh_depth` in each of ``cameras``, in order)."""
-    seen = np.zeros(strands.n_points, dtype=bool)
+    :func:`~hairstudio.render.render_mesh_depth` in each of ``cameras``, in order). The
+    views are drawn several at a time (:func:`~hairstudio.core.parallel.in_parallel`)."""
     segments = np.ascontiguousarray(strands.segments(), dtype=np.int64)
-    for camera, head_depth in zip(cameras.values(), head_depths):
+
+    def drawn(camera, head_depth):
         frame = rasterize_strands(strands, camera, width_px, segments)
         shown = (frame.segment_id >= 0) & (frame.depth <= head_depth)
-        seen[segments[frame.segment_id[shown]].ravel()] = True
-    return seen
+        return np.unique(frame.segment_id[shown])
 
+    seen = np.zeros(strands.n_points, dtype=bool)
+    for ids in in_parallel([lambda c=c, h=h: drawn(c, h)
+                            for c, h in zip(cameras.values(), head_depths)]):
+        seen[segments[ids].ravel()] = True
+    return seen
 
 @njit(cache=True, parallel=True)
 def steps_from_seen(offsets, seen, out):
@@ -522,7 +528,8 @@ def fade_where_seen(strands: Strands, offsets: np.ndarray, head, scale: np.ndarr
     what the next pass sees is the curl the last one left.
     """
     around = shell_cameras(strands, pixels_per_metre)
-    head_depths = [render_mesh_depth(head.occluder, camera) for camera in around.values()]
+    head_depths = in_parallel([lambda c=c: render_mesh_depth(head.occluder, c)
+                               for c in around.values()])
     scale = np.asarray(scale, dtype=np.float64).copy()
     steps = np.empty(strands.n_points)
     points = strands.points.astype(np.float64)
