@@ -130,9 +130,13 @@ class RefineParams:
         ``full`` (input / held-out orientation error, F1 at 2 / 4 mm): 0 passes 24.74 /
         26.03 / 0.360 / 0.861, 1 pass (no fade along the strand) 24.52 / 25.72 / 0.357 /
         0.858, 2 passes 24.25 / 25.46 / 0.352 / 0.851, 3 passes 24.13 / 25.33 / 0.349 /
-        0.847, and with the fade over 4 vertices 23.99 / 25.20 / 0.340 / 0.832; no
-        refinement 24.87 / 25.41 / 0.184 / 0.575. With the fade and no front margin
-        24.20 / 25.38 / 0.336 / 0.821.
+        0.847, and with the fade over 4 vertices (the default) 23.99 / 25.20 / 0.339 /
+        0.836; no refinement 24.87 / 25.41 / 0.184 / 0.575. With the fade and no front
+        margin 24.20 / 25.38 / 0.336 / 0.821. Measured only: curly at ``preview`` 27.01 /
+        27.29 / 0.222 / 0.746 with 0 passes, 26.16 / 26.15 / 0.179 / 0.643 with 3, no
+        refinement 27.50 / 26.71 / 0.126 / 0.526; the held-aside ``curly-tight`` at
+        ``full`` 27.45 / 28.44 / 0.335 / 0.830, 26.96 / 27.74 / 0.319 / 0.799, 27.73 /
+        28.06 / 0.130 / 0.540.
     curl_hide_fade : int, default: 4
         Vertices along the strand over which the curl comes back beside a flattened one
         (no kink where it stops).
@@ -310,7 +314,8 @@ def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: R
         None where the hair does not curl.
     stats : dict
         ``curl_coherence``, and where the hair curls ``curl_gain``, ``curl_radius_mm``,
-        ``curl_pitch_mm``, ``curl_hand``, ``curled_strands``.
+        ``curl_pitch_mm``, ``curl_hand``, ``curled_strands``, ``curl_flattened_share`` (of the
+        vertices).
     """
     if views is None:
         views = view_orientations(capture, masks)
@@ -332,8 +337,10 @@ def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: R
                     0.0, 1.0)
     offsets = curl_offsets(strands, fit, head, params.curl_fade)
     if params.curl_hide_passes > 0:
+        before = scale
         scale = fade_where_seen(strands, offsets, head, scale, params.curl_hide_passes,
                                 params.curl_hide_fade, params.curl_hide_pixels_per_metre)
+        stats["curl_flattened_share"] = round(float(np.mean(scale < before)), 4)
     moved = off_head_from_roots(apply_curls(strands, fit, head, params.curl_fade, scale, offsets),
                                 strands, head, params.head_margin)
     guides, filled = split_hair(hair, Strands(moved.astype(np.float32), strands.offsets.copy()))
