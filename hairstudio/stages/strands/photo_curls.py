@@ -18,9 +18,8 @@ so one phase per strand fits only its first few centimetres). Strands no view se
 the phases of the seen strand rooted nearest (curls come in clumps that share a phase).
 Whether hair curls at all is told from the photos alone (:func:`orientation_coherence`:
 curls turn the orientation within a few millimetres), and ``min_gain`` asks the chosen
-curl to explain the photos at least that much better than straight strands. Where a view
-from all round the hair would see a curl whose phase no photo fixed, it is flattened
-(:func:`fade_where_seen`).
+curl to explain the photos at least that much better than straight strands. Wherever a view
+from all round the hair would see the curl, it is flattened (:func:`fade_where_seen`).
 """
 
 from __future__ import annotations
@@ -155,6 +154,7 @@ def _curl_frames(points, counts, gradient, side, outward):
             outward[f, i, 0] = sy * tangent[2] - sz * tangent[1]
             outward[f, i, 1] = sz * tangent[0] - sx * tangent[2]
             outward[f, i, 2] = sx * tangent[1] - sy * tangent[0]
+
 
 @njit(cache=True)
 def _curled(points, side, outward, ramp, arc, f, i, radius, pitch, hand, phase, out):
@@ -408,21 +408,21 @@ def shell_cameras(strands: Strands, pixels_per_metre: float, elevations=(0.0, 50
     return cameras
 
 
-def curl_offsets(strands: Strands, fit: CurlFit, head, fade: float) -> np.ndarray:
+def curl_displacement(strands: Strands, fit: CurlFit, head, fade: float) -> np.ndarray:
     """(M, 3) float64 each vertex's displacement by ``fit``'s curl, metres (zero on the
     strands not curled); the frames of :func:`curl_frames`, strand by strand."""
     points = strands.points.astype(np.float64)
     gradient = head.signed_distance_volume().gradient_direction(points, head.centre)
     out = np.zeros_like(points)
-    _curl_offsets(points, strands.offsets.astype(np.int64), np.ascontiguousarray(gradient),
+    _curl_displacement(points, strands.offsets.astype(np.int64), np.ascontiguousarray(gradient),
                   np.ascontiguousarray(fit.phase, dtype=np.float64), fit.curled.astype(np.bool_),
                   float(fit.radius), float(fit.pitch), float(fit.hand), float(fade), out)
     return out
 
 
 @njit(cache=True, parallel=True)
-def _curl_offsets(points, offsets, gradient, phase, curled, radius, pitch, hand, fade, out):
-    """:func:`curl_offsets` into (M, 3) ``out``: ``points`` (M, 3) metres, ``gradient`` the
+def _curl_displacement(points, offsets, gradient, phase, curled, radius, pitch, hand, fade, out):
+    """:func:`curl_displacement` into (M, 3) ``out``: ``points`` (M, 3) metres, ``gradient`` the
     head's outward unit direction at each, ``phase`` (F, L) radians per strand and vertex."""
     for f in prange(len(offsets) - 1):
         start, end = offsets[f], offsets[f + 1]
@@ -460,17 +460,21 @@ def _curl_offsets(points, offsets, gradient, phase, curled, radius, pitch, hand,
             out[i, 1] = across * side[1] + along * (side[2] * tangent[0] - side[0] * tangent[2])
             out[i, 2] = across * side[2] + along * (side[0] * tangent[1] - side[1] * tangent[0])
 
+
 def apply_curls(strands: Strands, fit: CurlFit, head, fade: float, scale=None,
-                offsets: np.ndarray | None = None) -> np.ndarray:
+                displacement: np.ndarray | None = None) -> np.ndarray:
     """(M, 3) float64 the strands' vertices with ``fit``'s curl on the curled strands.
 
     ``scale`` : (M,) float in [0, 1], optional, multiplies each vertex's curl.
-    ``offsets`` : (M, 3) float64, optional, :func:`curl_offsets`, when the caller has them.
+    ``displacement`` : (M, 3) float64, metres, optional: :func:`curl_displacement`, when
+    the caller has it.
     """
-    offset = curl_offsets(strands, fit, head, fade) if offsets is None else offsets
+    if displacement is None:
+        displacement = curl_displacement(strands, fit, head, fade)
     if scale is not None:
-        offset = offset * np.asarray(scale, dtype=np.float64)[:, None]
-    return strands.points.astype(np.float64) + offset
+        displacement = displacement * np.asarray(scale, dtype=np.float64)[:, None]
+    return strands.points.astype(np.float64) + displacement
+
 
 def seen_vertices(strands: Strands, cameras: dict, head_depths: list, width_px: float = 1.5) -> np.ndarray:
     """(M,) bool: the vertices of the segments drawn front-most, in front of the head, at
@@ -489,6 +493,7 @@ def seen_vertices(strands: Strands, cameras: dict, head_depths: list, width_px: 
                             for c, h in zip(cameras.values(), head_depths)]):
         seen[segments[ids].ravel()] = True
     return seen
+
 
 @njit(cache=True, parallel=True)
 def steps_from_seen(offsets, seen, out):
@@ -512,20 +517,42 @@ def steps_from_seen(offsets, seen, out):
             out[i] = min(out[i], run)
 
 
-def fade_where_seen(strands: Strands, offsets: np.ndarray, head, scale: np.ndarray,
+def fade_where_seen(strands: Strands, displacement: np.ndarray, head, scale: np.ndarray,
                     passes: int, fade_vertices: int, pixels_per_metre: float) -> np.ndarray:
-    """(M,) float64 ``scale`` (as :func:`apply_curls` takes it), lowered to 0 on the curled
-    vertices a view from all round the hair would see and back up over ``fade_vertices``
-    along the strand (``offsets`` from :func:`curl_offsets`).
+    """Lower the curl to 0 wherever a view from all round the hair would see it.
 
-    A curl's phase is fitted where an input view sees it; elsewhere it is carried along the
-    strand or taken from a neighbour, and is no nearer the truth's than chance. A curl off
-    the truth's by chance turns the strand's drawn orientation farther from it than no
-    curl does, and the hair's front layer has gaps: views between the photos see curled
-    vertices well behind the front through them (issue 13's curly case at ``full``: 10-16 %
-    of the pixels of every view). Each pass curls the strands, draws them from
-    :func:`shell_cameras` at ``pixels_per_metre`` and flattens the curl where it shows, so
-    what the next pass sees is the curl the last one left.
+    The curl's phase is fitted where an input view sees a strand; elsewhere it is carried
+    along the strand or taken from a neighbour, no nearer the truth's than chance, and a
+    curl off the truth's by chance turns the strand's drawn orientation farther from it
+    than no curl does. Where a photo did fix the phase it is still a few millimetres off
+    (our strands' axes do not follow the truth's), so those are flattened too: the input
+    views' orientation error falls with the rest. The hair's front layer has gaps, so
+    views see curled vertices well behind the front through them (issue 13's curly case
+    at ``full``: 10-16 % of every view's pixels). Each pass curls the strands, draws them
+    from :func:`shell_cameras` and flattens the curl on every vertex drawn front-most, so
+    the next pass sees what the last one left.
+
+    Parameters
+    ----------
+    strands : Strands
+        The straight strands.
+    displacement : (M, 3) float64, metres
+        :func:`curl_displacement`.
+    head : HeadModel
+        Hides what it hides.
+    scale : (M,) float in [0, 1]
+        The curl per vertex so far (as :func:`apply_curls` takes it).
+    passes : int
+        Drawings of the curled strands.
+    fade_vertices : int
+        Vertices along the strand over which the curl comes back beside a flattened one.
+    pixels_per_metre : float
+        Resolution of the 16 views (strands 1.5 pixels wide).
+
+    Returns
+    -------
+    (M,) float64
+        The new scale, never above ``scale``.
     """
     around = shell_cameras(strands, pixels_per_metre)
     head_depths = in_parallel([lambda c=c: render_mesh_depth(head.occluder, c)
@@ -534,7 +561,8 @@ def fade_where_seen(strands: Strands, offsets: np.ndarray, head, scale: np.ndarr
     steps = np.empty(strands.n_points)
     points = strands.points.astype(np.float64)
     for _ in range(passes):
-        curled = Strands((points + offsets * scale[:, None]).astype(np.float32), strands.offsets)
+        curled = Strands((points + displacement * scale[:, None]).astype(np.float32),
+                         strands.offsets)
         steps_from_seen(strands.offsets.astype(np.int64), seen_vertices(curled, around, head_depths),
                         steps)
         np.minimum(scale, np.clip(steps / max(fade_vertices, 1), 0.0, 1.0), out=scale)

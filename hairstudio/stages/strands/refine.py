@@ -42,7 +42,7 @@ from hairstudio.stages.orientation.photo_orientation import view_orientations
 from hairstudio.stages.strands.field import FIELD_METHODS
 from hairstudio.stages.strands.helix import helix_detail_kernel, pitch_grid
 from hairstudio.stages.strands.photo_align import align_to_photos
-from hairstudio.stages.strands.photo_curls import (apply_curls, curl_offsets,
+from hairstudio.stages.strands.photo_curls import (apply_curls, curl_displacement,
                                                     depth_below_front, fade_where_seen,
                                                     fit_curls, front_depths,
                                                     orientation_coherence, shell_cameras)
@@ -315,7 +315,7 @@ def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: R
     stats : dict
         ``curl_coherence``, and where the hair curls ``curl_gain``, ``curl_radius_mm``,
         ``curl_pitch_mm``, ``curl_hand``, ``curled_strands``, ``curl_flattened_share`` (of the
-        vertices).
+        vertices the curl reached, those :func:`fade_where_seen` left flat).
     """
     if views is None:
         views = view_orientations(capture, masks)
@@ -335,14 +335,16 @@ def curl_from_photos(hair: SkinnedHair, capture, masks, cameras, head, params: R
     below = depth_below_front(strands, around, front_depths(strands, around, head))
     scale = np.clip((below - params.curl_front_margin) / max(params.curl_front_fade, 1e-9),
                     0.0, 1.0)
-    offsets = curl_offsets(strands, fit, head, params.curl_fade)
-    if params.curl_hide_passes > 0:
+    displacement = curl_displacement(strands, fit, head, params.curl_fade)
+    if params.curl_hide_passes > 0 and fit.curled.any():
         before = scale
-        scale = fade_where_seen(strands, offsets, head, scale, params.curl_hide_passes,
+        scale = fade_where_seen(strands, displacement, head, scale, params.curl_hide_passes,
                                 params.curl_hide_fade, params.curl_hide_pixels_per_metre)
-        stats["curl_flattened_share"] = round(float(np.mean(scale < before)), 4)
-    moved = off_head_from_roots(apply_curls(strands, fit, head, params.curl_fade, scale, offsets),
-                                strands, head, params.head_margin)
+        # Of the vertices the curl reached, the share it left flat.
+        reached = (before > 0) & fit.curled[strands.strand_index()]
+        stats["curl_flattened_share"] = round(float(np.mean(scale[reached] == 0)), 4) if reached.any() else 0.0
+    moved = off_head_from_roots(apply_curls(strands, fit, head, params.curl_fade, scale,
+                                            displacement), strands, head, params.head_margin)
     guides, filled = split_hair(hair, Strands(moved.astype(np.float32), strands.offsets.copy()))
     return guides, filled, stats
 

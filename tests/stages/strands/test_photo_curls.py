@@ -14,9 +14,11 @@ curls.
 import numpy as np
 
 from hairstudio.core.strands import Strands
-from hairstudio.stages.strands.photo_curls import (CurlFit, apply_curls, curl_offsets,
+from hairstudio.stages.strands.photo_curls import (CurlFit, apply_curls, arc_and_ramp,
+                                                    curl_displacement, curl_frames,
                                                     fade_where_seen, fit_curls,
                                                     orientation_coherence, steps_from_seen)
+from hairstudio.stages.strands.skinning import padded
 from strand_views import SIZE, agreement, cameras_for, orientation_maps
 
 FIT = dict(radii=(0.003, 0.006), pitches=(0.03, 0.04), hands=(-1, 1), phase_count=12,
@@ -76,28 +78,72 @@ def test_steps_from_seen_count_along_each_strand_only():
     assert steps.tolist() == [2, 1, 0, 1, 1, 0, np.inf, np.inf, np.inf, 0, 1]
 
 
-def test_curls_views_from_all_round_would_see_are_flattened(head, straight):
-    """An outer layer of strands hides an inner one 8 mm nearer the scalp: the outer
-    layer's curl goes, the inner layer's stays, and nowhere does the curl end in a kink."""
+def layers(head, straight):
+    """``straight`` and a copy of it 8 mm nearer the head's axis, as one strand set."""
     roots = straight.points[straight.offsets[:-1]].astype(np.float64)
     inward = head.centre - roots
     inward[:, 1] = 0.0
     inward /= np.linalg.norm(inward, axis=1, keepdims=True)
-    inner_points = straight.points.astype(np.float64) + 0.008 * np.repeat(inward, straight.counts, axis=0)
-    both = Strands(np.concatenate([straight.points, inner_points.astype(np.float32)]),
+    inner = (straight.points + 0.008 * np.repeat(inward, straight.counts, axis=0)).astype(np.float32)
+    both = Strands(np.concatenate([straight.points, inner]),
                    np.concatenate([straight.offsets, straight.offsets[-1] + straight.offsets[1:]]))
-    length = int(both.counts.max())
-    fit = CurlFit(0.003, 0.04, 1, np.zeros((len(both), length)), np.ones(len(both), bool), 0.3)
-    fade_vertices = 4
+    return both, Strands(inner, straight.offsets.copy())
+
+
+def flattened(strands, head, fade_vertices=4):
+    """:func:`fade_where_seen` of a 3 mm curl on every strand, from a scale of 1."""
+    fit = CurlFit(0.003, 0.04, 1, np.zeros((len(strands), int(strands.counts.max()))),
+                  np.ones(len(strands), bool), 0.3)
     # 5 mm pixels, strands 7.5 mm wide: the outer layer's 12 mm spacing is almost closed.
-    offsets = curl_offsets(both, fit, head, FIT["fade"])
-    scale = fade_where_seen(both, offsets, head, np.ones(both.n_points), passes=3,
-                            fade_vertices=fade_vertices, pixels_per_metre=200.0)
+    return fade_where_seen(strands, curl_displacement(strands, fit, head, FIT["fade"]), head,
+                           np.ones(strands.n_points), passes=3, fade_vertices=fade_vertices,
+                           pixels_per_metre=200.0)
+
+
+def test_curls_views_from_all_round_would_see_are_flattened(head, straight):
+    """An outer layer of strands hides an inner one 8 mm nearer the scalp: the outer
+    layer's curl goes, the inner layer's stays (the same layer alone is flattened), and
+    nowhere does the curl end in a kink."""
+    both, inner_alone = layers(head, straight)
+    scale = flattened(both, head)
     outer, inner = scale[:straight.n_points], scale[straight.n_points:]
+    alone = flattened(inner_alone, head)
     assert np.mean(outer == 0.0) > 0.6, np.mean(outer == 0.0)
     assert np.mean(inner) > 2 * np.mean(outer) and np.mean(inner > 0.5) > 0.25, (np.mean(inner), np.mean(outer))
+    # What keeps the inner layer curled is the outer one, not the head alone.
+    assert np.mean(inner) > np.mean(alone) + 0.15, (np.mean(inner), np.mean(alone))
     # The curl comes back over fade_vertices, never in one step.
     first = np.zeros(both.n_points, dtype=bool)
     first[both.offsets[:-1]] = True
     rise = np.diff(scale)[~first[1:]]
-    assert rise.max() <= 1.0 / fade_vertices + 1e-9 and rise.min() >= -1.0 / fade_vertices - 1e-9
+    assert rise.max() <= 0.25 + 1e-9 and rise.min() >= -0.25 - 1e-9
+
+
+def test_curl_kernels_are_the_numpy_arithmetic_bit_for_bit(head, straight):
+    """The frames and the displacement, against the padded-grid numpy they replaced."""
+    points, counts = padded(straight)
+    live = np.arange(points.shape[1])[None, :] < counts[:, None]
+    tangent = np.zeros_like(points)
+    tangent[:, 1:-1] = points[:, 2:] - points[:, :-2]
+    tangent[:, 0] = points[:, 1] - points[:, 0]
+    rows, last = np.arange(len(points)), np.maximum(counts - 1, 1)
+    tangent[rows, last] = points[rows, last] - points[rows, last - 1]
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=2, keepdims=True), 1e-12)
+    outward = np.zeros_like(points)
+    outward[live] = head.signed_distance_volume().gradient_direction(points[live], head.centre)
+    side = np.cross(tangent, outward)
+    side /= np.maximum(np.linalg.norm(side, axis=2, keepdims=True), 1e-12)
+    outward = np.cross(side, tangent)
+    got_side, got_outward = curl_frames(points, counts, head)
+    assert np.array_equal(got_side[live], side[live]) and np.array_equal(got_outward[live], outward[live])
+    rng = np.random.default_rng(3)
+    fit = CurlFit(0.005, 0.035, -1, rng.uniform(0, 2 * np.pi, points.shape[:2]),
+                  rng.random(len(points)) > 0.3, 0.2)
+    arc, ramp = arc_and_ramp(points, counts, FIT["fade"])
+    angle = 2 * np.pi * arc / fit.pitch + fit.phase
+    size = fit.radius * ramp * fit.curled[:, None]
+    grid = (size * np.sin(angle))[..., None] * side + (fit.hand * size * np.cos(angle))[..., None] * outward
+    column = np.arange(straight.n_points) - np.repeat(straight.offsets[:-1], straight.counts)
+    expected = grid[straight.strand_index(), column]
+    got = curl_displacement(straight, fit, head, FIT["fade"])
+    assert np.abs(got - expected).max() <= 1e-15, np.abs(got - expected).max()
