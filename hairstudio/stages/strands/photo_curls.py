@@ -127,33 +127,43 @@ def curl_frames(points: np.ndarray, counts: np.ndarray, head):
     return side, outward
 
 
+@njit(cache=True)
+def _unit(vector):
+    """Divide a (3,) vector by its length (by 1e-12 where shorter), in place."""
+    norm = max(math.sqrt(vector[0] ** 2 + vector[1] ** 2 + vector[2] ** 2), 1e-12)
+    for d in range(3):
+        vector[d] /= norm
+
+
+@njit(cache=True)
+def _frame(ahead, behind, gradient, tangent, side, outward):
+    """One vertex's curl frame into the (3,) ``tangent``, ``side`` and ``outward``: the
+    tangent ``ahead - behind`` (points, metres), ``side = tangent x gradient`` and
+    ``outward = side x tangent``, all unit."""
+    for d in range(3):
+        tangent[d] = ahead[d] - behind[d]
+    _unit(tangent)
+    side[0] = tangent[1] * gradient[2] - tangent[2] * gradient[1]
+    side[1] = tangent[2] * gradient[0] - tangent[0] * gradient[2]
+    side[2] = tangent[0] * gradient[1] - tangent[1] * gradient[0]
+    _unit(side)
+    outward[0] = side[1] * tangent[2] - side[2] * tangent[1]
+    outward[1] = side[2] * tangent[0] - side[0] * tangent[2]
+    outward[2] = side[0] * tangent[1] - side[1] * tangent[0]
+
+
 @njit(cache=True, parallel=True)
 def _curl_frames(points, counts, gradient, side, outward):
-    """:func:`curl_frames` into ``side`` and ``outward``: the tangent by central
-    differences (one-sided at the ends), ``side = tangent x gradient`` and ``outward =
-    side x tangent``, all unit."""
+    """:func:`curl_frames` into ``side`` and ``outward`` (:func:`_frame` at every live
+    vertex, the tangent by central differences, one-sided at the ends)."""
     for f in prange(points.shape[0]):
         n = counts[f]
         if n < 2:
             continue
         tangent = np.empty(3)
         for i in range(n):
-            ahead, behind = min(i + 1, n - 1), max(i - 1, 0)
-            for d in range(3):
-                tangent[d] = points[f, ahead, d] - points[f, behind, d]
-            norm = max(math.sqrt(tangent[0] ** 2 + tangent[1] ** 2 + tangent[2] ** 2), 1e-12)
-            for d in range(3):
-                tangent[d] /= norm
-            g = gradient[f, i]
-            sx = tangent[1] * g[2] - tangent[2] * g[1]
-            sy = tangent[2] * g[0] - tangent[0] * g[2]
-            sz = tangent[0] * g[1] - tangent[1] * g[0]
-            norm = max(math.sqrt(sx * sx + sy * sy + sz * sz), 1e-12)
-            sx, sy, sz = sx / norm, sy / norm, sz / norm
-            side[f, i, 0], side[f, i, 1], side[f, i, 2] = sx, sy, sz
-            outward[f, i, 0] = sy * tangent[2] - sz * tangent[1]
-            outward[f, i, 1] = sz * tangent[0] - sx * tangent[2]
-            outward[f, i, 2] = sx * tangent[1] - sy * tangent[0]
+            _frame(points[f, min(i + 1, n - 1)], points[f, max(i - 1, 0)], gradient[f, i],
+                   tangent, side[f, i], outward[f, i])
 
 
 @njit(cache=True)
@@ -415,8 +425,9 @@ def curl_displacement(strands: Strands, fit: CurlFit, head, fade: float) -> np.n
     gradient = head.signed_distance_volume().gradient_direction(points, head.centre)
     out = np.zeros_like(points)
     _curl_displacement(points, strands.offsets.astype(np.int64), np.ascontiguousarray(gradient),
-                  np.ascontiguousarray(fit.phase, dtype=np.float64), fit.curled.astype(np.bool_),
-                  float(fit.radius), float(fit.pitch), float(fit.hand), float(fade), out)
+                       np.ascontiguousarray(fit.phase, dtype=np.float64),
+                       fit.curled.astype(np.bool_), float(fit.radius), float(fit.pitch),
+                       float(fit.hand), float(fade), out)
     return out
 
 
@@ -428,37 +439,21 @@ def _curl_displacement(points, offsets, gradient, phase, curled, radius, pitch, 
         start, end = offsets[f], offsets[f + 1]
         if not curled[f] or end - start < 2:
             continue
-        tangent = np.empty(3)
-        side = np.empty(3)
+        tangent, side, outward = np.empty(3), np.empty(3), np.empty(3)
         arc = 0.0
         for i in range(start, end):
             if i > start:
                 arc += math.sqrt((points[i, 0] - points[i - 1, 0]) ** 2
                                  + (points[i, 1] - points[i - 1, 1]) ** 2
                                  + (points[i, 2] - points[i - 1, 2]) ** 2)
-            ahead, behind = min(i + 1, end - 1), max(i - 1, start)
-            if i == start:
-                ahead = start + 1
-            for d in range(3):
-                tangent[d] = points[ahead, d] - points[behind, d]
-            norm = max(math.sqrt(tangent[0] ** 2 + tangent[1] ** 2 + tangent[2] ** 2), 1e-12)
-            for d in range(3):
-                tangent[d] /= norm
-            # side = tangent x outward; outward laid across the tangent = side x tangent.
-            g = gradient[i]
-            side[0] = tangent[1] * g[2] - tangent[2] * g[1]
-            side[1] = tangent[2] * g[0] - tangent[0] * g[2]
-            side[2] = tangent[0] * g[1] - tangent[1] * g[0]
-            norm = max(math.sqrt(side[0] ** 2 + side[1] ** 2 + side[2] ** 2), 1e-12)
-            for d in range(3):
-                side[d] /= norm
+            _frame(points[min(i + 1, end - 1)], points[max(i - 1, start)], gradient[i],
+                   tangent, side, outward)
             size = radius * min(arc / max(fade, 1e-9), 1.0)
             angle = 2.0 * math.pi * arc / pitch + phase[f, i - start]
             across = size * math.sin(angle)
             along = hand * size * math.cos(angle)
-            out[i, 0] = across * side[0] + along * (side[1] * tangent[2] - side[2] * tangent[1])
-            out[i, 1] = across * side[1] + along * (side[2] * tangent[0] - side[0] * tangent[2])
-            out[i, 2] = across * side[2] + along * (side[0] * tangent[1] - side[1] * tangent[0])
+            for d in range(3):
+                out[i, d] = across * side[d] + along * outward[d]
 
 
 def apply_curls(strands: Strands, fit: CurlFit, head, fade: float, scale=None,
