@@ -1,7 +1,9 @@
 """``hairstudio bench``: time every stage on the bundled sample, with peak memory.
 
-Each stage's peak is the largest resident set size (RSS) of the process sampled every
-10 ms while the stage ran; ``total`` is the whole run including loading and writing.
+Each stage's peak is the largest resident set size (RSS) of the process while the stage
+ran (the kernel's high-water mark, see :class:`PeakMemory`); ``load`` is reading the
+photos and the database and keying the pipeline; ``total`` is the whole run including
+loading and writing.
 ``pause`` is the longest time between two progress reports of a stage: a cancel waits at
 most that long. ``cpu`` is the process's CPU time (all threads) during the stage: on a busy
 machine, ``cpu`` over the core count is what the stage would take with the cores to
@@ -26,7 +28,8 @@ BACKGROUND_NODES = tuple(name for name, (stage, _) in GRAPH.items() if stage.bac
 
 
 class RssSampler:
-    """Samples this process's resident set size in a background thread."""
+    """Samples this process's resident set size in a background thread (the fallback of
+    :class:`PeakMemory` where the kernel's high-water mark cannot be reset)."""
 
     def __init__(self, interval: float = 0.01):
         self.interval = interval
@@ -57,6 +60,58 @@ class RssSampler:
         self._thread.join()
 
 
+class PeakMemory:
+    """Peak resident set size since the last :meth:`reset`, bytes.
+
+    Linux keeps the high-water mark itself (``VmHWM``) and resets it when ``5`` is written
+    to ``/proc/self/clear_refs``: exact, and free, where a sampling thread every 10 ms
+    missed short peaks and took about 3 % of a core from the stages it measured. Where that
+    file cannot be written, :class:`RssSampler` samples instead.
+    """
+
+    def __init__(self):
+        self._sampler = None if self._reset_mark() else RssSampler()
+
+    @staticmethod
+    def _reset_mark() -> bool:
+        try:
+            with open("/proc/self/clear_refs", "w") as clear_refs:
+                clear_refs.write("5")
+            return True
+        except OSError:
+            return False
+
+    @staticmethod
+    def _mark() -> int:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+        return 0
+
+    def reset(self) -> None:
+        if self._sampler is None:
+            self._reset_mark()
+        else:
+            self._sampler.reset()
+
+    @property
+    def peak(self) -> int:
+        if self._sampler is None:
+            return self._mark()
+        return max(self._sampler.peak, self._sampler.rss())
+
+    def __enter__(self):
+        if self._sampler is not None:
+            self._sampler.__enter__()
+        self.reset()
+        return self
+
+    def __exit__(self, *exc):
+        if self._sampler is not None:
+            self._sampler.__exit__(*exc)
+
+
 def bench_preset(preset: str, out_dir: Path) -> dict:
     """Run the sample at ``preset``; returns seconds and peak RSS (bytes) per stage."""
     from hairstudio.reconstruction import (load_database, load_inputs, make_report, run_pipeline,
@@ -66,12 +121,12 @@ def bench_preset(preset: str, out_dir: Path) -> dict:
     peaks: dict[str, int] = {}
     pauses: dict[str, float] = {}
     cpu: dict[str, float] = {}
-    with RssSampler() as sampler:
+    with PeakMemory() as memory:
         started = time.perf_counter()
         capture, head = load_inputs(sample_cameras())
         database = load_database("database")
-        load_seconds = time.perf_counter() - started
         pipeline = build_pipeline(capture, head, preset, database=database)
+        load_seconds = time.perf_counter() - started
         current = {"node": None, "at": time.perf_counter(), "cpu": time.process_time()}
 
         def on_event(event):
@@ -79,21 +134,21 @@ def bench_preset(preset: str, out_dir: Path) -> dict:
             if event.node != current["node"]:
                 current["node"] = event.node
                 current["cpu"] = time.process_time()
-                sampler.reset()
+                memory.reset()
             else:
                 pauses[event.node] = max(pauses.get(event.node, 0.0), now - current["at"])
             current["at"] = now
             if event.seconds is not None:
-                peaks[event.node] = max(sampler.peak, sampler.rss())
+                peaks[event.node] = memory.peak
                 cpu[event.node] = time.process_time() - current["cpu"]
 
         reconstruction = run_pipeline(pipeline, on_event)
         write_started, write_cpu = time.perf_counter(), time.process_time()
-        sampler.reset()
+        memory.reset()
         report = write_outputs(out_dir, reconstruction, capture, head,
                                lambda: make_report(reconstruction, capture, head, preset,
                                                    time.perf_counter() - started, {}))
-        peaks["export"] = max(sampler.peak, sampler.rss())
+        peaks["export"] = memory.peak
         seconds = dict(reconstruction.seconds)
         seconds["load"] = load_seconds
         seconds["export"] = time.perf_counter() - write_started
@@ -150,14 +205,14 @@ def bench_texture_sizes(sizes) -> list[dict]:
         pipeline = build_pipeline(capture, head, "full", {"remesh": {"texture_size": int(size)}},
                                   database=database)
         upstream = drain(pipeline.run("remesh"))
-        with RssSampler() as sampler:
+        with PeakMemory() as memory:
             started = last = time.perf_counter()
             pause = 0.0
             for event in pipeline.run("synthesize"):
                 now = time.perf_counter()
                 pause, last = max(pause, now - last), now
             rows.append({"size": int(size), "seconds": time.perf_counter() - started,
-                         "peak": max(sampler.peak, sampler.rss()), "pause": pause,
+                         "peak": memory.peak, "pause": pause,
                          "texels": int(upstream["remesh"].valid.sum())})
     return rows
 

@@ -16,6 +16,9 @@ pickles):
     Each model's volume as ``np.packbits`` of its C-order voxels, model after model.
 ``occupancy_shape`` (M, 3) int64, ``occupancy_origin`` (M, 3) float64
     Each volume's voxel counts and the centre of its voxel (0, 0, 0), metres.
+``boundary_voxels`` (K, 3) uint16, ``model_boundary`` (M + 1,) int64
+    Each volume's occupied voxels with an empty 6-neighbour (their indices, C order),
+    model after model: the retrieval draws the models' silhouettes from them.
 
 The JSON file beside the archive is a copy of the index for people and quick checks; the
 archive's own index is the one trusted, so the two files can never disagree.
@@ -38,8 +41,11 @@ from hairstudio.database.occupancy import OCCUPANCY_SPACING, PackedOccupancy
 from hairstudio.database.procedural import HairStyle
 
 FORMAT = "hairstudio-database"
-#: Bump when the layout above changes (stored databases are rebuilt).
-FORMAT_VERSION = 1
+#: Bump when the layout above changes (stored procedural databases are rebuilt).
+FORMAT_VERSION = 2
+#: Versions still read: version 1 lacks the boundary voxels (found on first use instead),
+#: so a user's imported models stay readable.
+READABLE_VERSIONS = (1, 2)
 _QUANTA = 65535
 
 
@@ -103,6 +109,7 @@ def write_archive(path, models: list[DatabaseModel], header: dict) -> None:
             step[m] = np.maximum(points.max(axis=0) - lower[m], 1e-9) / _QUANTA
             quantized.append(np.round((points - lower[m]) / step[m]).astype(np.uint16))
     bits = [m.packed_occupancy.bits for m in models]
+    boundaries = [m.packed_occupancy.boundary() for m in models]
     arrays = {
         "index": np.frombuffer(index_bytes, np.uint8),
         "strand_vertices": np.concatenate([m.strands.counts for m in models] or [[]]).astype(np.int32),
@@ -114,6 +121,9 @@ def write_archive(path, models: list[DatabaseModel], header: dict) -> None:
         "model_bits": _starts([len(b) for b in bits]),
         "occupancy_shape": np.array([m.packed_occupancy.shape for m in models], np.int64).reshape(-1, 3),
         "occupancy_origin": np.array([m.packed_occupancy.origin for m in models]).reshape(-1, 3),
+        "boundary_voxels": (np.concatenate(boundaries) if boundaries
+                            else np.zeros((0, 3), np.uint16)).astype(np.uint16),
+        "model_boundary": _starts([len(b) for b in boundaries]),
     }
     _atomic_replace(path, lambda file: np.savez(file, **arrays))
     _atomic_replace(path.with_suffix(".json"), lambda file: file.write(index_bytes + b"\n"))
@@ -139,7 +149,7 @@ def _open(path):
         index = json.loads(bytes(arrays["index"]).decode("utf-8"))
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, UnicodeDecodeError) as error:
         raise ArchiveError(f"{path}: unreadable database file ({error})") from error
-    if index.get("format") != FORMAT or index.get("format_version") != FORMAT_VERSION:
+    if index.get("format") != FORMAT or index.get("format_version") not in READABLE_VERSIONS:
         raise ArchiveError(f"{path}: database format {index.get('format')!r} version "
                            f"{index.get('format_version')!r}, expected {FORMAT!r} version "
                            f"{FORMAT_VERSION}")
@@ -191,8 +201,11 @@ def read_archive(path) -> tuple[dict, list[DatabaseModel]]:
             offsets = np.concatenate([[0], np.cumsum(vertices[a:b])])
             strands = Strands(points[model_points[m]:model_points[m + 1]], offsets)
             bits = data["occupancy_bits"][data["model_bits"][m]:data["model_bits"][m + 1]]
+            boundary = (data["boundary_voxels"][
+                data["model_boundary"][m]:data["model_boundary"][m + 1]]
+                if "boundary_voxels" in data else None)
             packed = PackedOccupancy(bits, tuple(int(n) for n in data["occupancy_shape"][m]),
-                                     data["occupancy_origin"][m].copy(), spacing)
+                                     data["occupancy_origin"][m].copy(), spacing, boundary)
             style = None if entry.get("style") is None else HairStyle(**entry["style"])
             models.append(DatabaseModel(entry["id"], entry["description"], strands, packed,
                                         entry.get("source", "procedural"), style, entry.get("seed")))

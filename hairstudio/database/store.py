@@ -176,11 +176,13 @@ def _procedural_header(count: int) -> dict:
 
 def _read_procedural(path: Path, count: int) -> list[DatabaseModel]:
     index, models = archive.read_archive(path)
-    wanted = _procedural_header(count)
+    wanted = dict(_procedural_header(count), format_version=archive.FORMAT_VERSION)
     if any(index.get(key) != value for key, value in wanted.items()) or len(models) != count:
         raise archive.ArchiveError(f"{path}: built by generator version {index.get('generator_version')}"
-                                   f" for {index.get('count')} models; wanted version"
-                                   f" {GENERATOR_VERSION} and {count}")
+                                   f" for {index.get('count')} models in format version"
+                                   f" {index.get('format_version')}; wanted generator version"
+                                   f" {GENERATOR_VERSION}, {count} models, format version"
+                                   f" {archive.FORMAT_VERSION}")
     return models
 
 

@@ -1,5 +1,6 @@
 """The hair database: styles, determinism, cache, volumes, imports and the command line."""
 
+import json
 import os
 import struct
 import time
@@ -261,6 +262,35 @@ def test_surface_voxels(built):
         assert 0 < len(surface) < occupied.sum()
         assert _occupied_at(model, surface).all()
 
+
+
+def test_archive_stores_the_boundary_voxels_and_reads_version_1(built, tmp_path):
+    """The archive keeps every model's boundary voxels (the retrieval's silhouettes need
+    them in every reconstruction); an archive of version 1, without them, still reads
+    (a user's imported models) and finds them on first use, the same."""
+    from hairstudio.database import archive
+    from hairstudio.database.occupancy import boundary_voxels
+
+    folder, database = built
+    models = database.models[:3]
+    for model in models:
+        stored = model.packed_occupancy.known_boundary
+        assert stored is not None and stored.dtype == np.uint16
+        assert np.array_equal(stored, boundary_voxels(model.packed_occupancy.occupied()))
+    path = tmp_path / "old.npz"
+    archive.write_archive(path, models, {"kind": "imported", "count": 3})
+    with np.load(path) as arrays:
+        old = {name: arrays[name] for name in arrays.files
+               if name not in ("boundary_voxels", "model_boundary")}
+    index = json.loads(bytes(old["index"]).decode())
+    index["format_version"] = 1
+    old["index"] = np.frombuffer(json.dumps(index).encode(), np.uint8)
+    np.savez(path, **old)
+    _, read = archive.read_archive(path)
+    assert [m.packed_occupancy.known_boundary for m in read] == [None] * 3
+    for model, again in zip(models, read):
+        assert np.array_equal(again.packed_occupancy.surface_points(),
+                              model.packed_occupancy.surface_points())
 
 # --- imports ---------------------------------------------------------------------------------
 
