@@ -156,6 +156,21 @@ def _open(path):
     return index, arrays
 
 
+class _ArchivedStrands:
+    """One model's quantized strands, decoded when the model's strands are first used
+    (decoding all 300 models' 13.7 million points took 0.09 s and 160 MB of every
+    reconstruction that reads the database)."""
+
+    def __init__(self, quantized, lower, step, offsets):
+        self.quantized, self.lower, self.step, self.offsets = quantized, lower, step, offsets
+
+    def __call__(self) -> Strands:
+        points = np.empty(self.quantized.shape, np.float32)
+        _decode_points(self.quantized, np.array([0, len(points)], np.int64), self.lower,
+                       self.step, points)
+        return Strands(points, self.offsets)
+
+
 @njit(cache=True, parallel=True)
 def _decode_points(quantized, model_points, lower, step, out):
     """``out[i] = lower[m] + step[m] * quantized[i]`` (float32, as numpy rounds it: the
@@ -188,18 +203,18 @@ def read_archive(path) -> tuple[dict, list[DatabaseModel]]:
         model_strands = data["model_strands"]
         vertices = data["strand_vertices"].astype(np.int64)
         model_points = np.concatenate([[0], np.cumsum(vertices)])[model_strands]
-        quantized, lower, step = data["points"], data["box_lower"], data["box_step"]
+        quantized = np.ascontiguousarray(data["points"])
+        lower = np.ascontiguousarray(data["box_lower"], np.float32)
+        step = np.ascontiguousarray(data["box_step"], np.float32)
         spacing = float(index["spacing"])
-        # All models' points in one parallel pass; each model's strands are a view of it.
-        points = np.empty(quantized.shape, np.float32)
-        _decode_points(np.ascontiguousarray(quantized), model_points.astype(np.int64),
-                       np.ascontiguousarray(lower, np.float32),
-                       np.ascontiguousarray(step, np.float32), points)
+        if len(model_points) != len(entries) + 1 or model_points[-1] != len(quantized):
+            raise ValueError(f"{len(quantized)} points for {model_points[-1]} strand vertices")
         models = []
         for m, entry in enumerate(entries):
             a, b = model_strands[m], model_strands[m + 1]
             offsets = np.concatenate([[0], np.cumsum(vertices[a:b])])
-            strands = Strands(points[model_points[m]:model_points[m + 1]], offsets)
+            strands = _ArchivedStrands(quantized[model_points[m]:model_points[m + 1]],
+                                       lower[m:m + 1], step[m:m + 1], offsets)
             bits = data["occupancy_bits"][data["model_bits"][m]:data["model_bits"][m + 1]]
             boundary = (data["boundary_voxels"][
                 data["model_boundary"][m]:data["model_boundary"][m + 1]]

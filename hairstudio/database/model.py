@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -25,9 +26,11 @@ class DatabaseModel:
         ``proc-NNN`` for a procedural model, ``usc-<file stem>`` for an imported one.
     description : str
         A few words, e.g. ``long, wavy, side parting, long fringe, ...``.
-    strands : Strands
+    strands : Strands or callable
         The stored, decimated strands (about 1000, vertices about 6 mm apart), world frame,
-        metres, root to tip: enough to preview the model.
+        metres, root to tip: enough to preview the model. A function that returns them is
+        called on the first access of :attr:`strands` (a database archive decodes a
+        model's strands only when they are used: a reconstruction uses one model's of 300).
     packed_occupancy : PackedOccupancy
         The solid hair volume as bits; :attr:`occupancy` unpacks it.
     source : str
@@ -40,11 +43,18 @@ class DatabaseModel:
 
     id: str
     description: str
-    strands: Strands
+    stored_strands: "Strands | Callable[[], Strands]"
     packed_occupancy: PackedOccupancy
     source: str = "procedural"
     style: HairStyle | None = None
     seed: int | None = None
+
+    @property
+    def strands(self) -> Strands:
+        """The stored strands (see the class's ``strands``)."""
+        if not isinstance(self.stored_strands, Strands):
+            self.stored_strands = self.stored_strands()
+        return self.stored_strands
 
     @property
     def occupancy(self) -> Volume:

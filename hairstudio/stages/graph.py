@@ -86,11 +86,15 @@ def preset_params(preset: str) -> dict:
         "remesh": RemeshParams(edge_length=0.0035 if full else 0.007,
                                texture_size=2048 if full else 512, scales=4 if full else 3,
                                finest_spacing=0.00175 if full else 0.007),
-        "synthesize": SynthesizeParams(iterations=(20, 10, 5, 2) if full else (4, 2, 1)),
-        "orient": OrientParams(),
+        # `preview`'s lighter settings below: issue 13's nine cases at `preview` within
+        # their noise (session 17's note), 0.13 s (the coarse scales' two extra
+        # iterations), 0.2 s (a bank of 16) and 0.09 s (the field's tolerance) less.
+        "synthesize": SynthesizeParams(iterations=(20, 10, 5, 2) if full else (2, 1, 1)),
+        "orient": OrientParams(orientations=32 if full else 16),
         # A lighter scalp-normal pull on the finer grid: strands lie closer to the scalp, as
         # real hair does (issue 13: F1 at 2 mm 0.36 -> 0.42 on the sample at full).
-        "field": FieldParams(spacing=0.0025 if full else 0.004, scalp_weight=0.1 if full else 0.2),
+        "field": FieldParams(spacing=0.0025 if full else 0.004, scalp_weight=0.1 if full else 0.2,
+                             solver_tolerance=1e-4 if full else 1e-3),
         "guides": GuidesParams(count=2500 if full else 1000, step=0.0025 if full else 0.004),
         "grow": GrowParams(strand_count=30_000 if full else 3_000, step=0.0025 if full else 0.004),
         "refine": RefineParams(),
@@ -118,16 +122,22 @@ def strands_method_overrides(method: str) -> dict:
     return {node: {"method": method} for node in STRANDS_NODES}
 
 
+def _buffer(array) -> memoryview:
+    """The array's bytes for a hash, without the copy ``tobytes`` makes (the database's
+    52 MB of silhouette points took 0.03 s to copy in every reconstruction)."""
+    return memoryview(np.ascontiguousarray(array)).cast("B")
+
+
 def capture_key(capture) -> str:
     """Content key of a capture: its images, masks and cameras, hashed once at load."""
     digest = hashlib.sha256()
     for view in capture.views:
         digest.update(view.name.encode())
-        digest.update(np.ascontiguousarray(view.camera.P).tobytes())
-        digest.update(np.ascontiguousarray(view.camera.direction).tobytes())
-        digest.update(np.ascontiguousarray(view.image).tobytes())
+        digest.update(_buffer(view.camera.P))
+        digest.update(_buffer(view.camera.direction))
+        digest.update(_buffer(view.image))
         if view.hair_mask is not None:
-            digest.update(np.packbits(view.hair_mask).tobytes())
+            digest.update(_buffer(np.packbits(view.hair_mask)))
     return digest.hexdigest()
 
 
@@ -135,8 +145,8 @@ def head_key(head) -> str:
     """Content key of a head model: its mesh, scalp and body."""
     digest = hashlib.sha256()
     for mesh in (head.mesh, head.scalp) + (() if head.body is None else (head.body,)):
-        digest.update(np.ascontiguousarray(mesh.vertices).tobytes())
-        digest.update(np.ascontiguousarray(mesh.faces).tobytes())
+        digest.update(_buffer(mesh.vertices))
+        digest.update(_buffer(mesh.faces))
     return digest.hexdigest()
 
 
@@ -147,8 +157,8 @@ def database_key(database) -> str:
     digest = hashlib.sha256()
     points, offsets, spacing = database.surface_voxels()
     digest.update("\n".join(model.id for model in database.models).encode())
-    digest.update(np.ascontiguousarray(points).tobytes())
-    digest.update(np.ascontiguousarray(offsets).tobytes())
+    digest.update(_buffer(points))
+    digest.update(_buffer(offsets))
     digest.update(repr(float(spacing)).encode())
     return digest.hexdigest()
 

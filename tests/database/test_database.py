@@ -288,6 +288,11 @@ def test_archive_stores_the_boundary_voxels_and_reads_version_1(built, tmp_path)
     np.savez(path, **old)
     _, read = archive.read_archive(path)
     assert [m.packed_occupancy.known_boundary for m in read] == [None] * 3
+    # A model's strands are decoded on first use, the same numbers.
+    assert not isinstance(read[1].stored_strands, type(models[1].strands))
+    assert np.array_equal(read[1].strands.points, models[1].strands.points)
+    assert np.array_equal(read[1].strands.offsets, models[1].strands.offsets)
+    assert read[1].strands is read[1].strands
     for model, again in zip(models, read):
         assert np.array_equal(again.packed_occupancy.surface_points(),
                               model.packed_occupancy.surface_points())

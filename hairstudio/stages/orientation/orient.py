@@ -52,6 +52,8 @@ class OrientParams:
         ``photos``: the photos' orientations lifted onto G, prior signs (foundation).
     passes : int, default: 3
         Gabor passes over the texture; the later ones refine with the confidence map.
+    orientations : int, default: 32
+        Kernels of the texture's Gabor bank over 180 degrees.
     pixel_spacing : float, default: 0
         Tap spacing of the first pass on the surface, metres; 0: the photos' pixel.
     sample_spacing : float, default: 0.0012
@@ -90,6 +92,7 @@ class OrientParams:
 
     method: str = "texture"
     passes: int = 3
+    orientations: int = ORIENTATIONS
     pixel_spacing: float = 0.0
     sample_spacing: float = 0.0012
     cluster_size: float = 0.003
@@ -434,7 +437,8 @@ def texture_directions(surface, texture, cameras, head, params: OrientParams,
     if pixel <= 0:
         pixel = 1.0 / float(np.median([camera.pixels_per_metre for camera in cameras.values()]))
     orientation = yield from orientation_on_surface(surface, texture, pixel,
-                                                    params.sample_spacing, params.passes)
+                                                    params.sample_spacing, params.passes,
+                                                    params.orientations)
     yield Progress(0.8, "disambiguating root to tip")
     rows, cols = orientation.rows, orientation.cols
     positions = surface.positions[rows, cols].astype(np.float64)

@@ -22,6 +22,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from hairstudio.core.mesh import TriangleMesh
+from hairstudio.core.parallel import each_view_in_parallel
 from hairstudio.core.stage import Progress
 from hairstudio.render import dilate_texture
 from hairstudio.stages.surface.synthesis import patchmatch, voting
@@ -292,12 +293,12 @@ def synthesize_texture(surface, capture, masks: dict, cameras: dict, head,
     names = list(masks)
     phases, clock = PhaseTimes(), _Clock()
     fine_mesh = TriangleMesh(finest.vertices, finest.faces)
-    geometry = {}
-    for name in names:
-        yield Progress(0.0, f"seeing G from the {name} photo")
-        with phases("sources"):
-            geometry[name] = view_geometry(fine_mesh, head, cameras[name],
-                                           frames=not settings.flow_frames)
+    yield Progress(0.0, "seeing G from the photos")
+    with phases("sources"):
+        # The views side by side: each drawing's serial parts (projection, numpy) overlap.
+        geometry = dict(zip(names, each_view_in_parallel(
+            lambda name: view_geometry(fine_mesh, head, cameras[name],
+                                       frames=not settings.flow_frames), names)))
     tensors, flow_tree = None, None
     if settings.flow_frames:
         yield Progress(0.0, "the hair flow the photos show")
@@ -310,11 +311,11 @@ def synthesize_texture(surface, capture, masks: dict, cameras: dict, head,
         with phases("flow"):
             flow_tree = cKDTree(flow_level.vertices)
             fine_tensors = tensors[flow_tree.query(finest.vertices)[1]]
-        for name in names:
-            yield Progress(0.0, f"turning the {name} photo's frames to the flow")
-            with phases("flow"):
-                geometry[name] = turn_frames(geometry[name], fine_mesh, cameras[name],
-                                             fine_tensors)
+        yield Progress(0.0, "turning the photos' frames to the flow")
+        with phases("flow"):
+            geometry = dict(zip(names, each_view_in_parallel(
+                lambda name: turn_frames(geometry[name], fine_mesh, cameras[name],
+                                         fine_tensors), names)))
     previous, seconds, iteration_counter = None, {}, 0
     views = None  # what the photos' pixels show of G: the same at every scale
     for scale_index, (level, iterations) in enumerate(zip(levels, counts)):
