@@ -26,11 +26,12 @@ class DatabaseModel:
         ``proc-NNN`` for a procedural model, ``usc-<file stem>`` for an imported one.
     description : str
         A few words, e.g. ``long, wavy, side parting, long fringe, ...``.
-    strands : Strands or callable
+    stored_strands : Strands or callable
         The stored, decimated strands (about 1000, vertices about 6 mm apart), world frame,
-        metres, root to tip: enough to preview the model. A function that returns them is
-        called on the first access of :attr:`strands` (a database archive decodes a
-        model's strands only when they are used: a reconstruction uses one model's of 300).
+        metres, root to tip: enough to preview the model; read them as :attr:`strands`. A
+        function that returns them is called on the first access of :attr:`strands` (a
+        database archive decodes a model's strands only when they are used: a
+        reconstruction uses one model's of 300).
     packed_occupancy : PackedOccupancy
         The solid hair volume as bits; :attr:`occupancy` unpacks it.
     source : str
@@ -51,7 +52,7 @@ class DatabaseModel:
 
     @property
     def strands(self) -> Strands:
-        """The stored strands (see the class's ``strands``)."""
+        """The stored strands (``stored_strands``, decoded on first use)."""
         if not isinstance(self.stored_strands, Strands):
             self.stored_strands = self.stored_strands()
         return self.stored_strands

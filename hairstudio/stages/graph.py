@@ -84,12 +84,13 @@ def preset_params(preset: str) -> dict:
         "deform": DeformParams(),
         "clip": ClipParams(),
         "remesh": RemeshParams(edge_length=0.0035 if full else 0.007,
-                               texture_size=2048 if full else 512, scales=4 if full else 3,
+                               texture_size=2048 if full else 512, scales=4 if full else 2,
                                finest_spacing=0.00175 if full else 0.007),
-        # `preview`'s lighter settings below: issue 13's nine cases at `preview` within
-        # their noise (session 17's note), 0.13 s (the coarse scales' two extra
-        # iterations), 0.2 s (a bank of 16) and 0.09 s (the field's tolerance) less.
-        "synthesize": SynthesizeParams(iterations=(20, 10, 5, 2) if full else (2, 1, 1)),
+        # `preview`'s lighter settings below and remesh's two scales: issue 13's nine cases
+        # at `preview` within their noise (session 17's note); the synthesis 1.45 -> 0.9 s
+        # (one iteration per scale, two scales: 0.13 and 0.2 s), the texture's Gabor bank
+        # of 16 0.04 s, the field's tolerance 0.09 s.
+        "synthesize": SynthesizeParams(iterations=(20, 10, 5, 2) if full else (1, 1)),
         "orient": OrientParams(orientations=32 if full else 16),
         # A lighter scalp-normal pull on the finer grid: strands lie closer to the scalp, as
         # real hair does (issue 13: F1 at 2 mm 0.36 -> 0.42 on the sample at full).

@@ -14,6 +14,7 @@ from hairstudio.reconstruction import load_database, load_inputs
 from hairstudio.resources import make_sample
 from hairstudio.stages.graph import build_pipeline
 from hairstudio.stages.surface.remesh import Surface
+from hairstudio.stages.surface.synthesis.multisource import iterations_per_scale
 from hairstudio.stages.surface.synthesis.poisson import texel_neighbours
 from hairstudio.stages.surface.synthesize import Synthesize, SynthesizeParams
 
@@ -70,7 +71,8 @@ def test_three_photos_leave_no_blank_or_smeared_region(small_case):
     valid = surface.valid
     unseen = valid & ~texture.seen
     assert unseen.sum() > 0.03 * valid.sum()           # the left side is really missing
-    assert previews >= 4                                # one texture per iteration at least
+    iterations = sum(iterations_per_scale(QUICK.iterations, len(surface.levels)))
+    assert previews >= iterations                       # one texture per iteration at least
     assert texture.covered[valid].all() and not blend.covered[unseen].any()
     # The blend leaves the unseen texels blank (but for its 8-texel border dilation); the
     # synthesis fills them with hair.
