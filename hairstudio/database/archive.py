@@ -152,7 +152,7 @@ def _open(path):
     if index.get("format") != FORMAT or index.get("format_version") not in READABLE_VERSIONS:
         raise ArchiveError(f"{path}: database format {index.get('format')!r} version "
                            f"{index.get('format_version')!r}, expected {FORMAT!r} version "
-                           f"{FORMAT_VERSION}")
+                           f"{' or '.join(str(v) for v in READABLE_VERSIONS)}")
     return index, arrays
 
 
@@ -209,6 +209,8 @@ def read_archive(path) -> tuple[dict, list[DatabaseModel]]:
         spacing = float(index["spacing"])
         if len(model_points) != len(entries) + 1 or model_points[-1] != len(quantized):
             raise ValueError(f"{len(quantized)} points for {model_points[-1]} strand vertices")
+        if len(lower) != len(entries) or len(step) != len(entries):
+            raise ValueError(f"{len(lower)} point boxes for {len(entries)} models")
         models = []
         for m, entry in enumerate(entries):
             a, b = model_strands[m], model_strands[m + 1]

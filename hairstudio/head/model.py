@@ -5,6 +5,7 @@ from __future__ import annotations
 import atexit
 import functools
 import os
+import threading
 import weakref
 from collections import OrderedDict
 from dataclasses import dataclass, field
@@ -26,6 +27,8 @@ SDF_MARGIN = 0.04
 #: Largest total size of the images :meth:`HeadModel.kept_view` keeps, bytes
 #: (16 views of 1,000 x 1,000 pixels).
 DEPTH_CACHE_BYTES = 64 * 2**20
+#: Guards every head's kept views (:meth:`HeadModel.kept_view`) across threads.
+_KEPT_VIEWS_LOCK = threading.Lock()
 
 #: Above this many points, a bounded distance query uses libigl's own search (see
 #: :meth:`HeadModel.nearest_surface`).
@@ -142,15 +145,19 @@ class HeadModel:
         :func:`hairstudio.stages.inputs.projection.occluder_depth`); the renderer lives
         above this layer, so the caller makes it.
         """
-        image = self._depths.get(key)
-        if image is None:
-            image = make()
-            image.setflags(write=False)
+        # Views drawn side by side (the synthesis, the report) share the cache: its
+        # changes are made under a lock, the drawing outside it.
+        with _KEPT_VIEWS_LOCK:
+            image = self._depths.get(key)
+            if image is not None:
+                self._depths.move_to_end(key)
+                return image
+        image = make()
+        image.setflags(write=False)
+        with _KEPT_VIEWS_LOCK:
             self._depths[key] = image
             while len(self._depths) > 1 and sum(d.nbytes for d in self._depths.values()) > DEPTH_CACHE_BYTES:
                 self._depths.popitem(last=False)
-        else:
-            self._depths.move_to_end(key)
         return image
 
     @classmethod

@@ -87,9 +87,9 @@ def preset_params(preset: str) -> dict:
                                texture_size=2048 if full else 512, scales=4 if full else 2,
                                finest_spacing=0.00175 if full else 0.007),
         # `preview`'s lighter settings below and remesh's two scales: issue 13's nine cases
-        # at `preview` within their noise (session 17's note); the synthesis 1.45 -> 0.9 s
-        # (one iteration per scale, two scales: 0.13 and 0.2 s), the texture's Gabor bank
-        # of 16 0.04 s, the field's tolerance 0.09 s.
+        # at `preview` within their noise (session 17's note); the synthesis 1.1 -> 0.8 s
+        # in the bench (one iteration per scale, two scales), the texture's Gabor bank of
+        # 16 0.04 s, the field's tolerance 0.09 s.
         "synthesize": SynthesizeParams(iterations=(20, 10, 5, 2) if full else (1, 1)),
         "orient": OrientParams(orientations=32 if full else 16),
         # A lighter scalp-normal pull on the finer grid: strands lie closer to the scalp, as
@@ -123,10 +123,10 @@ def strands_method_overrides(method: str) -> dict:
     return {node: {"method": method} for node in STRANDS_NODES}
 
 
-def _buffer(array) -> memoryview:
+def _buffer(array) -> np.ndarray:
     """The array's bytes for a hash, without the copy ``tobytes`` makes (the database's
     52 MB of silhouette points took 0.03 s to copy in every reconstruction)."""
-    return memoryview(np.ascontiguousarray(array)).cast("B")
+    return np.ascontiguousarray(array).reshape(-1).view(np.uint8)
 
 
 def capture_key(capture) -> str:

@@ -182,6 +182,30 @@ def test_other_generator_version_rebuilds(tmp_path, monkeypatch):
     assert len(calls) == 1
 
 
+def _as_format_version_1(path):
+    """Rewrite a database archive as format version 1 wrote it (no boundary voxels)."""
+    with np.load(path) as arrays:
+        data = {name: arrays[name] for name in arrays.files
+                if name not in ("boundary_voxels", "model_boundary")}
+    index = json.loads(bytes(data["index"]).decode())
+    index["format_version"] = 1
+    data["index"] = np.frombuffer(json.dumps(index).encode(), np.uint8)
+    np.savez(path, **data)
+
+
+def test_procedural_cache_of_format_version_1_is_rebuilt(tmp_path, monkeypatch):
+    """A procedural cache of format version 1 (no boundary voxels) reads, but is rebuilt."""
+    HairDatabase.load(tmp_path, count=1, progress=False)
+    _as_format_version_1(tmp_path / "database" / "procedural-1.npz")
+    with pytest.raises(InputError, match="database build"):
+        HairDatabase.load(tmp_path, count=1, build_if_missing=False, progress=False)
+    calls = []
+    real_build = store.build_procedural
+    monkeypatch.setattr(store, "build_procedural", lambda *a: calls.append(a) or real_build(*a))
+    rebuilt = HairDatabase.load(tmp_path, count=1, progress=False)
+    assert len(calls) == 1 and rebuilt.models[0].packed_occupancy.known_boundary is not None
+
+
 def test_cache_folder_and_count_from_the_environment(monkeypatch, tmp_path):
     monkeypatch.setenv(store.ENV_CACHE, str(tmp_path / "c"))
     assert store.default_cache_dir() == tmp_path / "c"
@@ -263,7 +287,6 @@ def test_surface_voxels(built):
         assert _occupied_at(model, surface).all()
 
 
-
 def test_archive_stores_the_boundary_voxels_and_reads_version_1(built, tmp_path):
     """The archive keeps every model's boundary voxels (the retrieval's silhouettes need
     them in every reconstruction); an archive of version 1, without them, still reads
@@ -279,13 +302,7 @@ def test_archive_stores_the_boundary_voxels_and_reads_version_1(built, tmp_path)
         assert np.array_equal(stored, boundary_voxels(model.packed_occupancy.occupied()))
     path = tmp_path / "old.npz"
     archive.write_archive(path, models, {"kind": "imported", "count": 3})
-    with np.load(path) as arrays:
-        old = {name: arrays[name] for name in arrays.files
-               if name not in ("boundary_voxels", "model_boundary")}
-    index = json.loads(bytes(old["index"]).decode())
-    index["format_version"] = 1
-    old["index"] = np.frombuffer(json.dumps(index).encode(), np.uint8)
-    np.savez(path, **old)
+    _as_format_version_1(path)
     _, read = archive.read_archive(path)
     assert [m.packed_occupancy.known_boundary for m in read] == [None] * 3
     # A model's strands are decoded on first use, the same numbers.

@@ -82,3 +82,25 @@ def test_a_zero_area_face_gets_libigls_sign():
     got, _ = MeshDistance(mesh)(points)
     np.testing.assert_array_equal(np.sign(got), np.sign(expected))
     np.testing.assert_allclose(np.abs(got), np.abs(expected), atol=1e-12)
+
+
+def test_kept_views_from_several_threads(monkeypatch):
+    """Views drawn side by side share the head's kept images: filling and evicting them
+    from four threads at once keeps each key's image and never breaks the cache."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from hairstudio.head import model as head_model
+
+    head = HeadModel.reference()
+    monkeypatch.setattr(head_model, "DEPTH_CACHE_BYTES", 40 * 8 * 1000)  # 40 images kept
+
+    def work(thread):
+        for i in range(300):
+            key = ("test view", (thread * 7 + i) % 60)
+            image = head.kept_view(key, lambda: np.full(1000, float(key[1])))
+            assert image[0] == key[1] and not image.flags.writeable
+        return True
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        assert all(pool.map(work, range(4)))
+    assert len(head._depths) <= 41
