@@ -26,7 +26,8 @@ from hairstudio.core.errors import InputError
 from hairstudio.core.stage import Progress, Stage
 from hairstudio.render import dilate_texture, rasterize_mesh
 from hairstudio.stages.orientation.direction_texture import orientation_on_surface
-from hairstudio.stages.orientation.disambiguate import growth_prior_field, solve_signs
+from hairstudio.stages.orientation.disambiguate import (clusters_of, growth_prior_field,
+                                                        solve_signs)
 from hairstudio.stages.orientation.gabor import ORIENTATIONS, orientation_field
 from hairstudio.stages.orientation.model_prior import (carry_points, model_prior_field,
                                                        strand_segments)
@@ -449,7 +450,16 @@ def texture_directions(surface, texture, cameras, head, params: OrientParams,
     stroke_sample = np.zeros((len(rows), 3))
     stroked = valid & (np.abs(strokes).sum(-1) > 0)
     stroke_sample[orientation.texel_sample[stroked]] = strokes[stroked]
-    prior, share = sign_prior(positions, head, shape or {}, params)
+    # The prior counts only summed over each sign cluster (3 mm), over which it barely
+    # varies: evaluated at the clusters' centres, not at every sample (five to six of them
+    # a cluster), it costs a fifth of the work.
+    cluster, _ = clusters_of(positions, np.asarray(orientation.chart, np.int64),
+                             params.cluster_size)
+    members = np.bincount(cluster).astype(np.float64)
+    centres = np.stack([np.bincount(cluster, positions[:, axis], len(members))
+                        for axis in range(3)], axis=1) / members[:, None]
+    cluster_prior, cluster_share = sign_prior(centres, head, shape or {}, params)
+    prior, share = cluster_prior[cluster], cluster_share[cluster]
     labelling = solve_signs(positions, normals, orientation.direction, orientation.confidence,
                             orientation.chart, prior, stroke_sample, params.cluster_size,
                             params.smoothness, params.prior_weight)
@@ -486,7 +496,7 @@ def direction_preview(directions: DirectionTexture, size: int = 512) -> np.ndarr
 class Orient(Stage):
     """Direction texture on G: orientation in tangent planes, then root-to-tip signs."""
 
-    name, version = "orient", 4
+    name, version = "orient", 5
     inputs = ("surface", "texture", "capture", "masks", "cameras", "head", "model",
               "smoothed", "deformed")
     Params = OrientParams
