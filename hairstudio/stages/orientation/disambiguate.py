@@ -218,7 +218,7 @@ def _tree_gauge(count: int, pairs: np.ndarray, strength: np.ndarray, coupling: n
 
 def solve_signs(positions, normals, direction, confidence, chart, prior, stroke_direction,
                 cluster_size: float = 0.003, smoothness: float = 1.0,
-                prior_weight: float = 0.05) -> Labelling:
+                prior_weight: float = 0.05, clusters=None) -> Labelling:
     """Root-to-tip signs of undirected sample directions by a binary min-cut.
 
     Parameters
@@ -245,6 +245,8 @@ def solve_signs(positions, normals, direction, confidence, chart, prior, stroke_
         Weight of the prior per cluster (relative to ``smoothness`` per neighbour pair):
         small, so that it decides a coherent region's sign by its total over the
         region, never single clusters against their neighbours.
+    clusters : tuple, optional
+        ``clusters_of(positions, chart, cluster_size)``, when the caller has it.
 
     Returns
     -------
@@ -253,7 +255,9 @@ def solve_signs(positions, normals, direction, confidence, chart, prior, stroke_
     positions = np.asarray(positions, dtype=np.float64)
     direction = np.asarray(direction, dtype=np.float64)
     known = np.linalg.norm(direction, axis=1) > 0.5
-    cluster, cell = clusters_of(positions, np.asarray(chart, dtype=np.int64), cluster_size)
+    if clusters is None:
+        clusters = clusters_of(positions, np.asarray(chart, dtype=np.int64), cluster_size)
+    cluster, cell = clusters
     count = len(cell)
     weight = np.where(known, np.asarray(confidence, dtype=np.float64), 0.0) + 1e-6
     axis, coherence = cluster_axes(cluster, direction, weight, count)

@@ -453,8 +453,9 @@ def texture_directions(surface, texture, cameras, head, params: OrientParams,
     # The prior counts only summed over each sign cluster (3 mm), over which it barely
     # varies: evaluated at the clusters' centres, not at every sample (five to six of them
     # a cluster), it costs a fifth of the work.
-    cluster, _ = clusters_of(positions, np.asarray(orientation.chart, np.int64),
-                             params.cluster_size)
+    clusters = clusters_of(positions, np.asarray(orientation.chart, np.int64),
+                           params.cluster_size)
+    cluster = clusters[0]
     members = np.bincount(cluster).astype(np.float64)
     centres = np.stack([np.bincount(cluster, positions[:, axis], len(members))
                         for axis in range(3)], axis=1) / members[:, None]
@@ -462,7 +463,7 @@ def texture_directions(surface, texture, cameras, head, params: OrientParams,
     prior, share = cluster_prior[cluster], cluster_share[cluster]
     labelling = solve_signs(positions, normals, orientation.direction, orientation.confidence,
                             orientation.chart, prior, stroke_sample, params.cluster_size,
-                            params.smoothness, params.prior_weight)
+                            params.smoothness, params.prior_weight, clusters)
     signed = orientation.direction * labelling.sign[:, None].astype(np.float32)
     size = surface.texture_size
     direction = np.zeros((size, size, 3), np.float32)
