@@ -13,6 +13,31 @@ _os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp tbb workqueue")
 _os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
+def _no_huge_pages_for_arrays() -> None:
+    """Stop numpy asking the kernel for 2 MB pages for its large arrays, unless the user
+    chose (``NUMPY_MADVISE_HUGEPAGE``).
+
+    numpy advises huge pages for every array of 4 MB or more; the kernel then zeroes a
+    fresh 2 MB page at the first touch of each, and the pipeline's many short-lived
+    arrays of tens of megabytes are fresh memory every time. On the 2-core virtual
+    machines this project is measured on, that zeroing was a third of the CPU time:
+    the sample at ``full`` 61.2 / 63.3 s -> 40.2 / 44.3 s (kernel time 22-25 -> 5-6.5 s),
+    ``preview`` 7.3 / 6.8 -> 6.2 / 6.4 s (session 18, alternating in one hour).
+    """
+    if "NUMPY_MADVISE_HUGEPAGE" in _os.environ:
+        return
+    _os.environ["NUMPY_MADVISE_HUGEPAGE"] = "0"  # numpy imported later, and subprocesses
+    import sys
+
+    numpy = sys.modules.get("numpy")
+    if numpy is not None:  # imported before hairstudio: numpy has read the variable
+        core = getattr(numpy, "_core", None) or getattr(numpy, "core")
+        core.multiarray._set_madvise_hugepage(False)
+
+
+_no_huge_pages_for_arrays()
+
+
 def _numba_cache_dir(package, cache_root) -> str:
     """A numba cache folder per version of the package's jitted sources.
 
