@@ -25,7 +25,7 @@ from hairstudio.core.pipeline import StageEvent
 from hairstudio.core.precompile import start_background_compile
 from hairstudio.eval.consistency import mask_consistency
 from hairstudio.eval.masks import STRAND_WIDTH_PX, mask_iou, visible_hair_mask
-from hairstudio.render import rasterize_mesh
+from hairstudio.render import rasterize_mesh, render_mesh_mask
 from hairstudio.render.compare import compare_sheet
 from hairstudio.head import HeadModel
 from hairstudio.io.cameras_file import read_cameras
@@ -59,6 +59,7 @@ class Reconstruction:
     _frames: dict = field(default_factory=dict, repr=False)
     _visible_masks: dict = field(default_factory=dict, repr=False)
     _mesh_frames: dict = field(default_factory=dict, repr=False)
+    _mesh_masks: dict = field(default_factory=dict, repr=False)
     _segments: np.ndarray | None = field(default=None, repr=False)
 
     @property
@@ -85,13 +86,22 @@ class Reconstruction:
         """``mesh`` rasterized in ``view`` (a MeshRaster), drawn once and kept under ``name``.
 
         The head is drawn in every view by the report (its IoUs, the mask consistency), the
-        visible hair masks and the previews, G_DEF by the report and the consistency check,
-        the smoothed shape by the report: each once per view with this.
+        visible hair masks and the previews: once per view with this (G_DEF and the
+        smoothed shape, whose silhouettes only are needed: :meth:`mesh_mask`).
         """
         key = (name, view)
         if key not in self._mesh_frames:
             self._mesh_frames[key] = rasterize_mesh(mesh, self.results["cameras"][view])
         return self._mesh_frames[key]
+
+    def mesh_mask(self, name: str, mesh, view: str) -> np.ndarray:
+        """(H, W) bool pixels ``mesh`` covers in ``view``, drawn once and kept under ``name``
+        (for the shapes the report only needs the silhouettes of: G_DEF and the smoothed
+        shape; :func:`~hairstudio.render.render_mesh_mask` draws no depths)."""
+        key = (name, view)
+        if key not in self._mesh_masks:
+            self._mesh_masks[key] = render_mesh_mask(mesh, self.results["cameras"][view])
+        return self._mesh_masks[key]
 
     def draw_views(self, names, head, report: bool = True) -> None:
         """Draw what the report and the pictures need in the views ``names``, views in parallel.
@@ -107,8 +117,8 @@ class Reconstruction:
         def draw(name):
             self.visible_mask(name, head)
             if report:
-                self.mesh_frame("deform", self.results["deform"], name)
-                self.mesh_frame("smooth", self.results["smooth"], name)
+                self.mesh_mask("deform", self.results["deform"], name)
+                self.mesh_mask("smooth", self.results["smooth"], name)
 
         each_view_in_parallel(draw, list(names))
 
@@ -116,6 +126,7 @@ class Reconstruction:
         """Free the rasterizations :meth:`strand_frame` and :meth:`mesh_frame` keep."""
         self._frames.clear()
         self._mesh_frames.clear()
+        self._mesh_masks.clear()
         self._segments = None
 
     def visible_mask(self, view: str, head) -> np.ndarray:
@@ -375,8 +386,8 @@ def make_report(reconstruction: Reconstruction, capture, head, preset: str, tota
         # G_MC and G_DEF wrap the head: their silhouettes with the head's (and body's) are
         # compared with the hair mask's with the head's (what the deformation fits).
         head_masks[name] = reconstruction.mesh_frame("head", head.occluder, name).covered
-        deformed_masks[name] = reconstruction.mesh_frame("deform", results["deform"], name).covered
-        smoothed = reconstruction.mesh_frame("smooth", results["smooth"], name).covered
+        deformed_masks[name] = reconstruction.mesh_mask("deform", results["deform"], name)
+        smoothed = reconstruction.mesh_mask("smooth", results["smooth"], name)
         with_head = mask | head_masks[name]
         views[name] = {
             "iou": round(ious[name], 4),

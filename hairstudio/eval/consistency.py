@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from hairstudio.eval.masks import mask_iou
-from hairstudio.render import render_mesh_depth
+from hairstudio.render import render_mesh_mask
 
 #: A view whose deformed silhouette has a lower IoU with its mask (both with the head) is
 #: inconsistent with the others (the sample's views are 0.93-0.97 at ``preview``).
@@ -45,9 +45,9 @@ def mask_consistency(deformed, masks: dict, cameras: dict, head_mesh, head_masks
     ious = {}
     for name, mask in masks.items():
         head = (head_masks[name] if head_masks is not None
-                else np.isfinite(render_mesh_depth(head_mesh, cameras[name])))
+                else render_mesh_mask(head_mesh, cameras[name]))
         shape = (deformed_masks[name] if deformed_masks is not None
-                 else np.isfinite(render_mesh_depth(deformed, cameras[name])))
+                 else render_mesh_mask(deformed, cameras[name]))
         ious[name] = round(mask_iou(shape | head, mask | head), 4)
     worst = min(ious, key=ious.get)
     result = {"consistent": ious[worst] >= CONSISTENT_IOU, "iou_deformed": ious,

@@ -81,8 +81,14 @@ def render_mesh_depth(mesh: TriangleMesh, camera: Camera) -> np.ndarray:
 
 
 def render_mesh_mask(mesh: TriangleMesh, camera: Camera) -> np.ndarray:
-    """(H, W) bool pixels whose centre lies inside a projected triangle."""
-    return rasterize_mesh(mesh, camera).covered
+    """(H, W) bool pixels whose centre lies inside a projected triangle: the pixels
+    :func:`rasterize_mesh` covers, without the depths and corners (several times faster)."""
+    xy, z = raster.project_points(mesh.vertices, camera.P, camera.direction)
+    fixed, valid = raster.to_fixed(xy)
+    valid &= np.isfinite(z)
+    covered = np.zeros((camera.height, camera.width), bool)
+    raster.cover_triangles(fixed, valid, np.ascontiguousarray(mesh.faces, dtype=np.int64), covered)
+    return covered
 
 
 def render_mesh_face_ids(mesh: TriangleMesh, camera: Camera) -> np.ndarray:

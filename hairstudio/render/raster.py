@@ -132,6 +132,74 @@ def rasterize_triangles(xy, valid, z, faces, depth, face_id, bary):
 
 
 @njit(cache=True)
+def _span_start(start, base, rate, threshold):
+    """Narrow ``start`` to the first x with ``base - rate * x >= threshold``, ``rate < 0``."""
+    return max(start, _ceil_div(threshold - base, -rate))
+
+
+@njit(cache=True, nogil=True)
+def cover_triangles(xy, valid, faces, covered):
+    """Mark the pixels whose centre a triangle covers, by the rule of
+    :func:`rasterize_triangles` (the same pixels as its ``face_id >= 0``).
+
+    Each triangle's rows are filled as spans: its three edge tests are linear in x, so
+    the covered run of a row is found by integer division instead of testing every pixel
+    of the bounding box (exact: the same integers the per-pixel tests compare).
+
+    Parameters
+    ----------
+    xy : (V, 2) int64
+        Fixed-point pixel coordinates (:func:`to_fixed`).
+    valid : (V,) bool
+    faces : (F, 3) int64
+    covered : (H, W) bool
+        Set in place.
+    """
+    height, width = covered.shape
+    step = SUBPIXEL
+    for f in range(faces.shape[0]):
+        i0, ib, ic = faces[f, 0], faces[f, 1], faces[f, 2]
+        if not (valid[i0] and valid[ib] and valid[ic]):
+            continue
+        ax, ay = xy[i0, 0], xy[i0, 1]
+        bx, by = xy[ib, 0], xy[ib, 1]
+        cx, cy = xy[ic, 0], xy[ic, 1]
+        area2 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+        if area2 == 0:
+            continue
+        if area2 < 0:
+            bx, by, cx, cy = cx, cy, bx, by
+        x0 = max(_ceil_div(min(ax, bx, cx), step), 0)
+        x1 = min(max(ax, bx, cx) // step, width - 1)
+        y0 = max(_ceil_div(min(ay, by, cy), step), 0)
+        y1 = min(max(ay, by, cy) // step, height - 1)
+        if x0 > x1 or y0 > y1:
+            continue
+        # Pixel x passes edge (p, q) when e(x) + bias > 0, i.e. e(x) >= 1 - bias, with
+        # e(x) = (qx - px) * (Y - py) - (qy - py) * (x * step - px) for the row's Y.
+        need_ab = 0 if _owned(bx - ax, by - ay) else 1
+        need_bc = 0 if _owned(cx - bx, cy - by) else 1
+        need_ca = 0 if _owned(ax - cx, ay - cy) else 1
+        rate_ab, rate_bc, rate_ca = (by - ay) * step, (cy - by) * step, (ay - cy) * step
+        for y in range(y0, y1 + 1):
+            py = y * step
+            start, stop = x0, x1
+            for base, rate, need in (
+                    ((bx - ax) * (py - ay) + (by - ay) * ax, rate_ab, need_ab),
+                    ((cx - bx) * (py - by) + (cy - by) * bx, rate_bc, need_bc),
+                    ((ax - cx) * (py - cy) + (ay - cy) * cx, rate_ca, need_ca)):
+                # base - rate * x >= need
+                if rate > 0:
+                    stop = min(stop, (base - need) // rate)
+                elif rate < 0:
+                    start = _span_start(start, base, rate, need)
+                elif base < need:
+                    stop = start - 1
+            for x in range(start, stop + 1):
+                covered[y, x] = True
+
+
+@njit(cache=True)
 def triangle_crossings(xy, valid, z, faces, height, width, start, out):
     """Count, or write, the depths where triangles cross each pixel's ray.
 

@@ -109,6 +109,32 @@ def test_triangulated_rectangle_covers_each_pixel_exactly_once(jitter):
     assert counts.sum() == (rows.max() - rows.min() + 1) * (cols.max() - cols.min() + 1)
 
 
+@pytest.mark.parametrize("ties", [False, True])
+def test_mesh_mask_is_the_z_buffers_coverage(ties):
+    # render_mesh_mask fills rows as spans found by integer division; the z-buffer tests
+    # every pixel: the same rule must give the same pixels, also for vertices on pixel
+    # centres and half pixels (the tie rule), off the image and unprojectable.
+    rng = np.random.default_rng(7)
+    for _ in range(150):
+        height, width = (int(n) for n in rng.integers(5, 50, 2))
+        count = int(rng.integers(3, 30))
+        xy = (rng.integers(-6, 2 * max(height, width) + 6, (count, 2)) / 2.0 if ties
+              else rng.uniform(-5.0, max(height, width) + 5.0, (count, 2)))
+        xy[rng.random(count) < 0.05] = np.nan
+        faces = rng.integers(0, count, (int(rng.integers(1, 50)), 3))
+        zbuffer = np.full((height, width), -1, np.int32)
+        fixed, valid = raster.to_fixed(xy)
+        raster.rasterize_triangles(fixed, valid, rng.uniform(0.0, 1.0, count), faces,
+                                   np.full((height, width), np.inf), zbuffer,
+                                   np.zeros((height, width, 3), np.float32))
+        covered = np.zeros((height, width), bool)
+        raster.cover_triangles(fixed, valid, faces, covered)
+        assert np.array_equal(covered, zbuffer >= 0)
+    camera = Camera.standard("front", 400.0, (0.0, 0.0, 0.0), 96, 96)
+    sphere = icosphere(0.1, 3)
+    assert np.array_equal(render_mesh_mask(sphere, camera), np.isfinite(render_mesh_depth(sphere, camera)))
+
+
 def test_coverage_does_not_depend_on_winding():
     camera = Camera.standard("front", 400.0, (0.0, 0.0, 0.0), 96, 96)
     sphere = icosphere(0.1, 3)

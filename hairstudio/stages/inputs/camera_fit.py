@@ -24,7 +24,7 @@ import numpy as np
 
 from hairstudio.core.camera import Camera
 from hairstudio.core.mesh import TriangleMesh
-from hairstudio.render import render_mesh_depth
+from hairstudio.render import render_mesh_mask
 
 #: Largest colour difference (8-bit, per channel) of a background pixel from the border's.
 BACKGROUND_TOLERANCE = 14
@@ -190,7 +190,7 @@ def fit_view_direction(camera: Camera, hair_mask: np.ndarray, person: np.ndarray
         key = (round(yaw, 3), round(pitch, 3))
         if key not in scores:
             view = turned_camera(small, np.radians(yaw), np.radians(pitch), centre)
-            drawn = np.isfinite(render_mesh_depth(mesh, view)) | hair
+            drawn = render_mesh_mask(mesh, view) | hair
             scores[key] = float((drawn & target).sum() / max((drawn | target).sum(), 1))
         return scores[key]
 

@@ -65,7 +65,7 @@ from scipy.sparse.linalg import splu
 from hairstudio.core.mesh import TriangleMesh
 from hairstudio.core.parallel import each_view_in_parallel
 from hairstudio.core.stage import Progress, Stage
-from hairstudio.render import render_mesh_depth, voxelize_mesh
+from hairstudio.render import render_mesh_depth, render_mesh_mask, voxelize_mesh
 from hairstudio.stages.inputs.projection import occluder_depth
 from hairstudio.stages.shape.contours import ContourWarp, contour_correspondences
 
@@ -141,7 +141,7 @@ def mesh_mask_with_head(mesh: TriangleMesh, camera, head_mesh: TriangleMesh) -> 
     """(H, W) bool pixels covered by the mesh or the head: what ``hair_mask | head_mask``
     is compared with when the mesh encloses the head (G_MC with ``fill_head``), whose
     visible mask covers the face."""
-    return np.isfinite(render_mesh_depth(mesh, camera)) | np.isfinite(render_mesh_depth(head_mesh, camera))
+    return render_mesh_mask(mesh, camera) | render_mesh_mask(head_mesh, camera)
 
 
 def encloses(mesh: TriangleMesh, point) -> bool:
@@ -242,12 +242,12 @@ def view_targets(mesh: TriangleMesh, hair_mask: np.ndarray, camera, params: Defo
     warp : ContourWarp or None
     """
     if head_depth is None:
-        silhouette = np.isfinite(render_mesh_depth(mesh, camera))
+        silhouette = render_mesh_mask(mesh, camera)
     elif silhouettes == "visible":
         silhouette = _nearer_than(mesh, camera, head_depth)
     elif silhouettes == "with-head":
         head_mask = np.isfinite(head_depth)
-        silhouette = np.isfinite(render_mesh_depth(mesh, camera)) | head_mask
+        silhouette = render_mesh_mask(mesh, camera) | head_mask
         hair_mask = hair_mask | head_mask
     else:
         raise ValueError(f"unknown silhouettes {silhouettes!r} (expected 'visible' or 'with-head')")
