@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import tempfile
 import zipfile
 from pathlib import Path
@@ -183,6 +184,39 @@ def _decode_points(quantized, model_points, lower, step, out):
                 out[i, d] = scaled + lower[m, d]
 
 
+def _mapped_member(path: Path, archive: zipfile.ZipFile, name: str) -> np.ndarray | None:
+    """A stored (uncompressed) ``.npy`` member of an ``.npz`` mapped from the file, read
+    only as its pages are touched; None when it cannot be (compressed, object dtype).
+
+    The archive's strand points are most of its bytes (80 of 127 MB for 300 models) and
+    a reconstruction decodes one model's: reading them all took 0.08 s of every load.
+    The file is only ever replaced, never rewritten in place, so a mapping stays valid.
+    """
+    info = archive.getinfo(name)
+    if info.compress_type != zipfile.ZIP_STORED:
+        return None
+    with open(path, "rb") as file:
+        file.seek(info.header_offset)
+        local = file.read(30)
+        if len(local) < 30 or local[:4] != b"PK\x03\x04":
+            return None
+        name_length, extra_length = struct.unpack("<HH", local[26:30])
+        file.seek(info.header_offset + 30 + name_length + extra_length)
+        version = np.lib.format.read_magic(file)
+        read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                       else np.lib.format.read_array_header_2_0)
+        shape, fortran_order, dtype = read_header(file)
+        offset = file.tell()
+    if dtype.hasobject or fortran_order:
+        return None
+    if offset + dtype.itemsize * int(np.prod(shape)) > info.header_offset + 30 + name_length \
+            + extra_length + info.file_size:
+        raise ValueError(f"{name} is larger than its place in the file")
+    if not np.prod(shape):
+        return np.zeros(shape, dtype)
+    return np.asarray(np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape))
+
+
 def read_archive(path) -> tuple[dict, list[DatabaseModel]]:
     """Read an archive written by :func:`write_archive`.
 
@@ -198,7 +232,9 @@ def read_archive(path) -> tuple[dict, list[DatabaseModel]]:
     """
     index, arrays = _open(path)
     try:
-        data = {name: arrays[name] for name in arrays.files}
+        data = {name: arrays[name] for name in arrays.files if name != "points"}
+        points = _mapped_member(Path(path), arrays.zip, "points.npy")
+        data["points"] = arrays["points"] if points is None else points
         entries = index["models"]
         model_strands = data["model_strands"]
         vertices = data["strand_vertices"].astype(np.int64)

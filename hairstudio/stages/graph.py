@@ -16,6 +16,7 @@ from hairstudio.stages.strands.field import Field, FieldParams
 from hairstudio.stages.strands.grow import Grow, GrowParams
 from hairstudio.stages.strands.guides import Guides, GuidesParams
 from hairstudio.stages.strands.mask_constraint import Constrain, ConstrainParams
+from hairstudio.stages.orientation.gabor import KERNEL_RADIUS
 from hairstudio.stages.orientation.orient import Orient, OrientParams
 from hairstudio.stages.orientation.photo_orientation import PhotoOrientation, PhotoOrientationParams
 from hairstudio.stages.strands.refine import Refine, RefineParams
@@ -91,7 +92,11 @@ def preset_params(preset: str) -> dict:
         # in the bench (one iteration per scale, two scales), the texture's Gabor bank of
         # 16 0.04 s, the field's tolerance 0.09 s.
         "synthesize": SynthesizeParams(iterations=(20, 10, 5, 2) if full else (1, 1)),
-        "orient": OrientParams(orientations=32 if full else 16),
+        # A disc of radius 7.5 taps at `preview` (8.5 at `full`): 177 texture reads a sample
+        # instead of 227, orient 1.34 -> 1.12 s; issue 13's nine cases at `preview` the
+        # same or better on every mean (session 18's note).
+        "orient": OrientParams(orientations=32 if full else 16,
+                               kernel_radius=KERNEL_RADIUS if full else 7.5),
         # A lighter scalp-normal pull on the finer grid: strands lie closer to the scalp, as
         # real hair does (issue 13: F1 at 2 mm 0.36 -> 0.42 on the sample at full).
         "field": FieldParams(spacing=0.0025 if full else 0.004, scalp_weight=0.1 if full else 0.2,

@@ -314,6 +314,29 @@ def test_archive_stores_the_boundary_voxels_and_reads_version_1(built, tmp_path)
         assert np.array_equal(again.packed_occupancy.surface_points(),
                               model.packed_occupancy.surface_points())
 
+def test_archive_maps_the_strand_points_and_refuses_a_cut_file(built, tmp_path):
+    """The strand points (most of the file) are mapped, not read, and decode the same; a
+    file cut short inside them is an ArchiveError, not a crash later."""
+    from hairstudio.database import archive
+
+    _, database = built
+    models = database.models[:3]
+    path = tmp_path / "three.npz"
+    archive.write_archive(path, models, {"kind": "imported", "count": 3})
+    _, read = archive.read_archive(path)
+    quantized = read[2].stored_strands.quantized
+    assert isinstance(quantized.base, np.memmap) or isinstance(quantized.base.base, np.memmap)
+    for model, again in zip(models, read):
+        assert np.array_equal(again.strands.points, model.strands.points)
+    data = path.read_bytes()
+    with np.load(path) as arrays:
+        start = arrays.zip.getinfo("points.npy").header_offset
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(data[:start + 2000] + data[start + 2000 + 4096:])  # 4 KB gone from the points
+    with pytest.raises(archive.ArchiveError):
+        archive.read_archive(cut)
+
+
 # --- imports ---------------------------------------------------------------------------------
 
 def _write_data_by_hand(path, polylines, truncate=0):

@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 from numba import njit, prange
 
-from hairstudio.stages.orientation.gabor import COHERENCE_SIGMA, ORIENTATIONS, tangent_bank
+from hairstudio.stages.orientation.gabor import COHERENCE_SIGMA, KERNEL_RADIUS, ORIENTATIONS, tangent_bank
 from hairstudio.stages.orientation.surface_lookup import (bilinear, build_lookup, locate, on_chart,
                                                           texel_near, texel_size)
 from hairstudio.stages.surface.synthesis.frames import tangent_frames as surface_frames
@@ -375,7 +375,8 @@ def combine_passes(passes) -> tuple[np.ndarray, np.ndarray]:
 
 def orientation_on_surface(surface, texture, pixel_spacing: float,
                            sample_spacing: float = 0.0012, passes: int = 3,
-                           orientations: int = ORIENTATIONS):
+                           orientations: int = ORIENTATIONS,
+                           kernel_radius: float = KERNEL_RADIUS):
     """The texture's orientation in the tangent planes (a generator returning Orientation).
 
     Parameters
@@ -396,6 +397,8 @@ def orientation_on_surface(surface, texture, pixel_spacing: float,
     orientations : int, default: 32
         Kernels of the Gabor bank, evenly spaced over 180 degrees (the peak is refined
         between two of them by a parabola).
+    kernel_radius : float, default: 8.5
+        Radius of the bank's disc of taps, in tap spacings (:func:`~.gabor.tangent_bank`).
 
     Yields
     ------
@@ -421,7 +424,7 @@ def orientation_on_surface(surface, texture, pixel_spacing: float,
                            np.einsum("nij,nj->ni", lookup.to_texel[faces], b)], axis=1)
     tables = (positions, texel_chart, lookup.origin, lookup.to_bary, lookup.texel_origin,
               lookup.to_texel, lookup.adjacency)
-    angles, taps, weights = tangent_bank(orientations)
+    angles, taps, weights = tangent_bank(orientations, kernel_radius)
     v_taps, v_weights = vote_taps()
     valid = texel_sample >= 0
     # The first pass reads the strands at the photos' pixel; where the samples are coarser

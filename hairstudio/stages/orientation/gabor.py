@@ -13,6 +13,8 @@ from numba import njit, prange
 
 ORIENTATIONS = 32
 KERNEL_SIZE = 17
+#: Radius of :func:`tangent_bank`'s disc of taps, in tap spacings (the image bank's reach).
+KERNEL_RADIUS = KERNEL_SIZE // 2 + 0.5
 SIGMA_X, SIGMA_Y, WAVELENGTH = 1.8, 2.4, 4.0
 COHERENCE_SIGMA = 2.0  # pixels
 
@@ -144,7 +146,7 @@ def orientation_field(image: np.ndarray, iterations: int = 2,
     return angle, confidence
 
 
-def tangent_bank(orientations: int = ORIENTATIONS, radius: float = KERNEL_SIZE // 2 + 0.5):
+def tangent_bank(orientations: int = ORIENTATIONS, radius: float = KERNEL_RADIUS):
     """The Gabor bank on a disc of taps in a tangent plane, folded by its symmetry.
 
     The kernels are the image bank's (:func:`orientation_field`) in a right-handed frame

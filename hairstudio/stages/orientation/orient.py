@@ -28,7 +28,7 @@ from hairstudio.render import dilate_texture, rasterize_mesh
 from hairstudio.stages.orientation.direction_texture import orientation_on_surface
 from hairstudio.stages.orientation.disambiguate import (clusters_of, growth_prior_field,
                                                         solve_signs)
-from hairstudio.stages.orientation.gabor import ORIENTATIONS, orientation_field
+from hairstudio.stages.orientation.gabor import KERNEL_RADIUS, ORIENTATIONS, orientation_field
 from hairstudio.stages.orientation.model_prior import (carry_points, model_prior_field,
                                                        strand_segments)
 from hairstudio.stages.inputs.projection import sample_bilinear, view_weights
@@ -55,6 +55,9 @@ class OrientParams:
         Gabor passes over the texture; the later ones refine with the confidence map.
     orientations : int, default: 32
         Kernels of the texture's Gabor bank over 180 degrees.
+    kernel_radius : float, default: 8.5
+        Radius of the bank's disc of taps, in tap spacings (the envelope is below 1 % of
+        its peak beyond 8.5).
     pixel_spacing : float, default: 0
         Tap spacing of the first pass on the surface, metres; 0: the photos' pixel.
     sample_spacing : float, default: 0.0012
@@ -94,6 +97,7 @@ class OrientParams:
     method: str = "texture"
     passes: int = 3
     orientations: int = ORIENTATIONS
+    kernel_radius: float = KERNEL_RADIUS
     pixel_spacing: float = 0.0
     sample_spacing: float = 0.0012
     cluster_size: float = 0.003
@@ -439,7 +443,7 @@ def texture_directions(surface, texture, cameras, head, params: OrientParams,
         pixel = 1.0 / float(np.median([camera.pixels_per_metre for camera in cameras.values()]))
     orientation = yield from orientation_on_surface(surface, texture, pixel,
                                                     params.sample_spacing, params.passes,
-                                                    params.orientations)
+                                                    params.orientations, params.kernel_radius)
     yield Progress(0.8, "disambiguating root to tip")
     rows, cols = orientation.rows, orientation.cols
     positions = surface.positions[rows, cols].astype(np.float64)

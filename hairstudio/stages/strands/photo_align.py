@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 from numba import njit, prange
 
+from hairstudio.core.parallel import each_view_in_parallel
 from hairstudio.core.strands import Strands
 from hairstudio.stages.strands.photo_curls import front_depth
 
@@ -312,8 +313,11 @@ def align_to_photos(strands: Strands, views: dict, cameras: dict, head, scale: f
     width = max(views[name].shape[2] for name in names)
     angle = np.zeros((len(names), height, width), np.float32)
     weight = np.zeros((len(names), height, width), np.float32)
-    for v, name in enumerate(names):
-        a, w = smoothed_orientation(views[name], scale * cameras[name].pixels_per_metre)
+    # The views side by side (OpenCV's blurs and numpy release Python's lock).
+    smoothed = each_view_in_parallel(
+        lambda name: smoothed_orientation(views[name], scale * cameras[name].pixels_per_metre),
+        names)
+    for v, (a, w) in enumerate(smoothed):
         angle[v, :a.shape[0], :a.shape[1]] = a
         weight[v, :w.shape[0], :w.shape[1]] = w
     P = np.stack([cameras[name].P for name in names]).astype(np.float64)
@@ -333,8 +337,9 @@ def align_to_photos(strands: Strands, views: dict, cameras: dict, head, scale: f
         if iteration == 0:
             # Drawn once: a solve moves the strands a fraction of a millimetre (0.45 mm on
             # the sample at `full`), against a depth tolerance of centimetres.
-            for v, name in enumerate(names):
-                depth = front_depth(strands, cameras[name], head)
+            depths = each_view_in_parallel(
+                lambda name: front_depth(strands, cameras[name], head), names)
+            for v, depth in enumerate(depths):
                 front[v, :depth.shape[0], :depth.shape[1]] = depth
         _near_front(current, P, directions, sizes, front, depth_tolerance, visible)
         _seen_strands(visible, offsets, seen)

@@ -33,7 +33,7 @@ from numba import njit, prange
 from scipy.spatial import cKDTree
 
 from hairstudio.core.camera import Camera
-from hairstudio.core.parallel import in_parallel
+from hairstudio.core.parallel import each_view_in_parallel, in_parallel
 from hairstudio.core.strands import Strands
 from hairstudio.render import rasterize_strands, render_mesh_depth, render_strands_depth
 from hairstudio.stages.inputs.projection import occluder_depth
@@ -75,15 +75,20 @@ def orientation_coherence(views: dict, masks: dict, cameras: dict, scale: float)
     lower where it turns within a few millimetres. Issue 13's cases at ``scale`` 4 mm: curly
     0.59, wavy 0.64, short 0.70, the other five 0.70-0.79.
     """
-    total, weight = 0.0, 0.0
-    for name, (cx, sy) in views.items():
+    def sums(name):
+        cx, sy = views[name]
         sigma = max(scale * cameras[name].pixels_per_metre, 0.5)
         confidence = np.hypot(cx, sy)
         blurred = [cv2.GaussianBlur(np.ascontiguousarray(x), (0, 0), sigma) for x in (cx, sy, confidence)]
         size = int(4 * sigma) | 1
         inner = cv2.erode(masks[name].astype(np.uint8), np.ones((size, size), np.uint8)) > 0
-        total += float(np.hypot(blurred[0], blurred[1])[inner].sum())
-        weight += float(blurred[2][inner].sum())
+        return float(np.hypot(blurred[0], blurred[1])[inner].sum()), float(blurred[2][inner].sum())
+
+    # The views side by side, summed in their order (the same total to the bit).
+    total, weight = 0.0, 0.0
+    for view_total, view_weight in each_view_in_parallel(sums, list(views)):
+        total += view_total
+        weight += view_weight
     return total / weight if weight > 0 else 1.0
 
 
@@ -97,7 +102,8 @@ def front_depth(strands: Strands, camera: Camera, head) -> np.ndarray:
 def front_depths(strands: Strands, cameras: dict, head) -> np.ndarray:
     """(V, H, W) :func:`front_depth` in each camera's view (in ``cameras``' order; all of
     one size)."""
-    return np.stack([front_depth(strands, camera, head) for camera in cameras.values()])
+    return np.stack(each_view_in_parallel(lambda camera: front_depth(strands, camera, head),
+                                          list(cameras.values())))
 
 
 def near_front(strands: Strands, cameras: dict, front: np.ndarray, reach: float) -> np.ndarray:
