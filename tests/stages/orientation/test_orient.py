@@ -63,14 +63,14 @@ def undirected_error(a, b):
     return np.degrees(np.arccos(np.clip(cosine, 0, 1)))
 
 
-@pytest.mark.parametrize("orientations", [32, 16])  # full's bank, preview's
-def test_stripes_give_their_direction(sphere_surface, orientations):
+@pytest.mark.parametrize("orientations, kernel_radius", [(32, 8.5), (16, 7.5)])  # full's, preview's
+def test_stripes_give_their_direction(sphere_surface, orientations, kernel_radius):
     surface = sphere_surface
     texel = texel_size(surface.mesh, SIZE)
     k = np.array([1.0, 0.0, 0.0])
     texture = striped_texture(surface, k, 4 * texel)
     result = run(orientation_on_surface(surface, texture, texel, sample_spacing=texel,
-                                        orientations=orientations))
+                                        orientations=orientations, kernel_radius=kernel_radius))
     normals = surface.normals[result.rows, result.cols].astype(np.float64)
     away_from_pole = np.abs(normals @ k) < 0.7
     error = undirected_error(result.direction[away_from_pole], stripe_direction(normals, k)[away_from_pole])
