@@ -27,6 +27,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.linalg import factorized
 
+from hairstudio.core.parallel import each_view_in_parallel
 from hairstudio.core.pipeline import drain
 from hairstudio.stages.surface.synthesis.frames import tangent_frames
 
@@ -182,10 +183,13 @@ def flow_tensor_steps(vertices: np.ndarray, normals: np.ndarray, faces: np.ndarr
     count = len(vertices)
     observed = np.zeros((count, 6))
     weight = np.zeros(count)
-    for name in masks:
+    # The photos' orientations side by side (OpenCV and numpy release Python's lock); the
+    # tensors are then summed in the views' order, as before.
+    oriented = each_view_in_parallel(
+        lambda name: _orientation_in_mask(capture.view(name).image, masks[name], sigma),
+        list(masks))
+    for name, (direction, coherence) in zip(masks, oriented):
         camera, seen = cameras[name], geometry[name]
-        direction, coherence = _orientation_in_mask(capture.view(name).image, masks[name],
-                                                    sigma)
         front = np.minimum(seen.depth, seen.head_depth).astype(np.float64)
         _observed_tensors(vertices, frames, camera.P, camera.direction, front,
                           np.ascontiguousarray(masks[name]), direction, coherence,
