@@ -13,7 +13,6 @@ from hairstudio.core.volume import Volume
 from hairstudio.database.decimate import decimate_strands
 from hairstudio.database.occupancy import PackedOccupancy, hair_occupancy
 from hairstudio.database.procedural import HairStyle, distance_gradient
-from hairstudio.head.distance import signed_distance
 
 
 @dataclass(eq=False)
@@ -95,7 +94,7 @@ def keep_off_head(strands: Strands, head, clearance: float = HEAD_CLEARANCE) -> 
     candidates = candidates[~roots[candidates]]
     if len(candidates) == 0:
         return strands
-    distance, closest = signed_distance(head.mesh, points[candidates], bound=0.01)
+    distance, closest = head.nearest_on_head(points[candidates], bound=0.01)
     close = np.isfinite(distance) & (distance < clearance)
     if not close.any():
         return strands

@@ -280,6 +280,15 @@ class HeadModel:
             closest = np.where(nearer[:, None], body_closest, closest)
         return result, closest
 
+    def nearest_on_head(self, points, bound: float = np.inf):
+        """:meth:`nearest_surface` of the head alone, not the body: signed distance and
+        closest point, by the head's kept search tree.
+
+        For the hairstyle database, whose strands keep off the head: a new tree per call
+        (libigl's ``signed_distance``) was a sixth of a model's growth; the same numbers.
+        """
+        return self._distance("head")(points, bound)
+
     def _distance(self, part: str) -> distance.MeshDistance:
         """The head's or the body's distance query, its search tree built on first use."""
         if part not in self._distances:
