@@ -309,11 +309,16 @@ def _grow_paths(distance, roots, normals, crown, lengths, style: HairStyle, step
     drape_z = _drape_targets(roots, crown, style, extra_rng)
     for i in range(1, steps + 1):
         arc = i * step
-        outward = distance_gradient(distance, position)
-        # Leave the scalp along its normal, follow the comb, then gravity takes over.
+        # Leave the scalp along its normal, follow the comb, then gravity takes over. Past
+        # the first 12 mm the normal has no weight (unless the hair stands up): not drawn
+        # (it was two fifths of a database build; a zero weight added nothing).
         leaving = max(0.0, 1.0 - arc / 0.012)
-        target = (leaving * outward + (1 - leaving) * comb
-                  + style.gravity * min(1.0, arc / 0.05) * down)
+        fall = style.gravity * min(1.0, arc / 0.05) * down
+        if leaving > 0 or style.stand:
+            outward = distance_gradient(distance, position)
+            target = leaving * outward + (1 - leaving) * comb + fall
+        else:
+            target = (1 - leaving) * comb + fall
         if style.stand:
             target = target + style.stand * outward
         heading = _normalize(0.6 * heading + 0.4 * _normalize(target))
@@ -331,7 +336,9 @@ def _grow_paths(distance, roots, normals, crown, lengths, style: HairStyle, step
         correction = np.minimum(layer, arc) - new_distance
         clinging = position[:, 1] > style.hang_height
         correction = np.where(clinging, np.clip(correction, -step, step), np.clip(correction, 0.0, None))
-        position = position + correction[:, None] * distance_gradient(distance, position)
+        # Only the strands with a correction move (the others' gradient had a zero weight).
+        moving = np.flatnonzero(correction)
+        position[moving] += correction[moving, None] * distance_gradient(distance, position[moving])
         moved = position - previous
         if shift is not None:
             # Steering moves the strand but does not turn it: no drift builds on itself.
