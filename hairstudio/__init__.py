@@ -27,12 +27,20 @@ def _no_huge_pages_for_arrays() -> None:
     if "NUMPY_MADVISE_HUGEPAGE" in _os.environ:
         return
     _os.environ["NUMPY_MADVISE_HUGEPAGE"] = "0"  # numpy imported later, and subprocesses
+    import importlib
     import sys
 
-    numpy = sys.modules.get("numpy")
-    if numpy is not None:  # imported before hairstudio: numpy has read the variable
-        core = getattr(numpy, "_core", None) or getattr(numpy, "core")
-        core.multiarray._set_madvise_hugepage(False)
+    if "numpy" not in sys.modules:
+        return
+    # numpy was imported before hairstudio and has read the variable: its private switch
+    # (numpy 2 and 1.x spell the module differently). Only a speed-up: never fail for it.
+    for module in ("numpy._core.multiarray", "numpy.core.multiarray"):
+        try:
+            switch = getattr(importlib.import_module(module), "_set_madvise_hugepage")
+        except (ImportError, AttributeError):
+            continue
+        switch(False)
+        return
 
 
 _no_huge_pages_for_arrays()

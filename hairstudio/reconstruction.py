@@ -107,8 +107,9 @@ class Reconstruction:
         """Draw what the report and the pictures need in the views ``names``, views in parallel.
 
         The strands, the head and the visible hair mask of each view and, with ``report``,
-        G_DEF and the smoothed shape (the report's IoUs and mask consistency), kept as
-        :meth:`strand_frame`, :meth:`mesh_frame` and :meth:`visible_mask` keep them.
+        the silhouettes of G_DEF and the smoothed shape (the report's IoUs and mask
+        consistency), kept as :meth:`strand_frame`, :meth:`mesh_frame`,
+        :meth:`visible_mask` and :meth:`mesh_mask` keep them.
         See :func:`each_view_in_parallel` for the threads.
         """
         if self._segments is None:
@@ -123,7 +124,8 @@ class Reconstruction:
         each_view_in_parallel(draw, list(names))
 
     def forget_frames(self) -> None:
-        """Free the rasterizations :meth:`strand_frame` and :meth:`mesh_frame` keep."""
+        """Free the rasterizations :meth:`strand_frame`, :meth:`mesh_frame` and
+        :meth:`mesh_mask` keep."""
         self._frames.clear()
         self._mesh_frames.clear()
         self._mesh_masks.clear()

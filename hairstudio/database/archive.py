@@ -184,37 +184,58 @@ def _decode_points(quantized, model_points, lower, step, out):
                 out[i, d] = scaled + lower[m, d]
 
 
-def _mapped_member(path: Path, archive: zipfile.ZipFile, name: str) -> np.ndarray | None:
-    """A stored (uncompressed) ``.npy`` member of an ``.npz`` mapped from the file, read
-    only as its pages are touched; None when it cannot be (compressed, object dtype).
+def _mapped_member(arrays, name: str) -> np.ndarray | None:
+    """A stored (uncompressed) ``.npy`` member of an open ``.npz`` mapped from its file,
+    read only as its pages are touched; None where it is not mapped (then it is read):
+    a compressed member, an object dtype, Fortran order, another ``.npy`` version, a
+    header that does not parse, Windows (a mapped file cannot be replaced there), or a
+    file system that refuses the mapping.
 
     The archive's strand points are most of its bytes (80 of 127 MB for 300 models) and
     a reconstruction decodes one model's: reading them all took 0.08 s of every load.
-    The file is only ever replaced, never rewritten in place, so a mapping stays valid.
+    hairstudio only ever replaces the file (:func:`_atomic_replace`), which leaves a
+    mapping valid; a file rewritten in place by someone else under a running process is
+    not. Unlike a read, a mapping does not check the member's CRC.
+
+    Raises
+    ------
+    ValueError
+        The member's header claims more data than the member holds.
     """
-    info = archive.getinfo(name)
+    file = getattr(arrays, "fid", None)
+    if os.name == "nt" or file is None:
+        return None
+    info = arrays.zip.getinfo(name)
     if info.compress_type != zipfile.ZIP_STORED:
         return None
-    with open(path, "rb") as file:
+    try:
         file.seek(info.header_offset)
         local = file.read(30)
         if len(local) < 30 or local[:4] != b"PK\x03\x04":
             return None
         name_length, extra_length = struct.unpack("<HH", local[26:30])
-        file.seek(info.header_offset + 30 + name_length + extra_length)
+        start = info.header_offset + 30 + name_length + extra_length
+        file.seek(start)
         version = np.lib.format.read_magic(file)
+        if version not in ((1, 0), (2, 0)):
+            return None
         read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
                        else np.lib.format.read_array_header_2_0)
         shape, fortran_order, dtype = read_header(file)
         offset = file.tell()
+    except (OSError, ValueError):
+        return None
     if dtype.hasobject or fortran_order:
         return None
-    if offset + dtype.itemsize * int(np.prod(shape)) > info.header_offset + 30 + name_length \
-            + extra_length + info.file_size:
-        raise ValueError(f"{name} is larger than its place in the file")
-    if not np.prod(shape):
+    size = dtype.itemsize * int(np.prod(shape))
+    if offset + size > start + info.file_size:
+        raise ValueError(f"{name} claims {size} bytes, more than the file holds for it")
+    if size == 0:
         return np.zeros(shape, dtype)
-    return np.asarray(np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape))
+    try:
+        return np.asarray(np.memmap(file, dtype=dtype, mode="r", offset=offset, shape=shape))
+    except (OSError, ValueError):
+        return None
 
 
 def read_archive(path) -> tuple[dict, list[DatabaseModel]]:
@@ -233,7 +254,7 @@ def read_archive(path) -> tuple[dict, list[DatabaseModel]]:
     index, arrays = _open(path)
     try:
         data = {name: arrays[name] for name in arrays.files if name != "points"}
-        points = _mapped_member(Path(path), arrays.zip, "points.npy")
+        points = _mapped_member(arrays, "points.npy")
         data["points"] = arrays["points"] if points is None else points
         entries = index["models"]
         model_strands = data["model_strands"]

@@ -285,7 +285,10 @@ class HeadModel:
         closest point, by the head's kept search tree.
 
         For the hairstyle database, whose strands keep off the head: a new tree per call
-        (libigl's ``signed_distance``) was a sixth of a model's growth; the same numbers.
+        (libigl's ``signed_distance``) was a sixth of a model's growth. Within ``bound``
+        the same distances and closest points as that call (the sign by
+        :class:`~hairstudio.head.distance.MeshDistance`'s pseudonormal test); the
+        database grown either way is the same bit for bit.
         """
         return self._distance("head")(points, bound)
 

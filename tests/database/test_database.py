@@ -314,9 +314,13 @@ def test_archive_stores_the_boundary_voxels_and_reads_version_1(built, tmp_path)
         assert np.array_equal(again.packed_occupancy.surface_points(),
                               model.packed_occupancy.surface_points())
 
-def test_archive_maps_the_strand_points_and_refuses_a_cut_file(built, tmp_path):
+def test_archive_maps_the_strand_points_and_refuses_a_bad_size(built, tmp_path):
     """The strand points (most of the file) are mapped, not read, and decode the same; a
-    file cut short inside them is an ArchiveError, not a crash later."""
+    points member whose header claims more rows than it holds is an ArchiveError (mapped,
+    it would read the next member's bytes as points)."""
+    import io
+    import zipfile
+
     from hairstudio.database import archive
 
     _, database = built
@@ -324,17 +328,27 @@ def test_archive_maps_the_strand_points_and_refuses_a_cut_file(built, tmp_path):
     path = tmp_path / "three.npz"
     archive.write_archive(path, models, {"kind": "imported", "count": 3})
     _, read = archive.read_archive(path)
-    quantized = read[2].stored_strands.quantized
-    assert isinstance(quantized.base, np.memmap) or isinstance(quantized.base.base, np.memmap)
+    owner = read[2].stored_strands.quantized
+    while owner is not None and not isinstance(owner, np.memmap):
+        owner = owner.base
+    assert owner is not None  # a view of the file, not a copy
     for model, again in zip(models, read):
         assert np.array_equal(again.strands.points, model.strands.points)
-    data = path.read_bytes()
-    with np.load(path) as arrays:
-        start = arrays.zip.getinfo("points.npy").header_offset
-    cut = tmp_path / "cut.npz"
-    cut.write_bytes(data[:start + 2000] + data[start + 2000 + 4096:])  # 4 KB gone from the points
-    with pytest.raises(archive.ArchiveError):
-        archive.read_archive(cut)
+
+    bad = tmp_path / "bad.npz"
+    with zipfile.ZipFile(path) as original, zipfile.ZipFile(bad, "w", zipfile.ZIP_STORED) as out:
+        for info in original.infolist():
+            data = original.read(info.filename)
+            if info.filename == "points.npy":
+                points = np.load(io.BytesIO(data))
+                header = np.lib.format.header_data_from_array_1_0(points)
+                header["shape"] = (len(points) + 1000, 3)
+                claimed = io.BytesIO()
+                np.lib.format.write_array_header_1_0(claimed, header)
+                data = claimed.getvalue() + points.tobytes()
+            out.writestr(info.filename, data)
+    with pytest.raises(archive.ArchiveError, match="claims"):
+        archive.read_archive(bad)
 
 
 # --- imports ---------------------------------------------------------------------------------

@@ -109,17 +109,21 @@ def test_triangulated_rectangle_covers_each_pixel_exactly_once(jitter):
     assert counts.sum() == (rows.max() - rows.min() + 1) * (cols.max() - cols.min() + 1)
 
 
-@pytest.mark.parametrize("ties", [False, True])
+@pytest.mark.parametrize("ties", [False, True, "huge"])
 def test_mesh_mask_is_the_z_buffers_coverage(ties):
     # render_mesh_mask fills rows as spans found by integer division; the z-buffer tests
     # every pixel: the same rule must give the same pixels, also for vertices on pixel
     # centres and half pixels (the tie rule), off the image and unprojectable.
     rng = np.random.default_rng(7)
     for _ in range(150):
-        height, width = (int(n) for n in rng.integers(5, 50, 2))
+        height, width = (int(n) for n in rng.integers(1 if ties == "huge" else 5, 50, 2))
         count = int(rng.integers(3, 30))
-        xy = (rng.integers(-6, 2 * max(height, width) + 6, (count, 2)) / 2.0 if ties
-              else rng.uniform(-5.0, max(height, width) + 5.0, (count, 2)))
+        if ties == "huge":  # far off the image, some beyond the rasterizer's clamp
+            xy = rng.uniform(-3e6, 3e6, (count, 2)) * rng.choice([1e-6, 1e-3, 1.0], (count, 1))
+        elif ties:
+            xy = rng.integers(-6, 2 * max(height, width) + 6, (count, 2)) / 2.0
+        else:
+            xy = rng.uniform(-5.0, max(height, width) + 5.0, (count, 2))
         xy[rng.random(count) < 0.05] = np.nan
         faces = rng.integers(0, count, (int(rng.integers(1, 50)), 3))
         zbuffer = np.full((height, width), -1, np.int32)

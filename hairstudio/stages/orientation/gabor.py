@@ -169,6 +169,8 @@ def tangent_bank(orientations: int = ORIENTATIONS, radius: float = KERNEL_RADIUS
     weights : (O, P) float32
         Kernel value of each tap (the centre's once, the others' for one of the pair).
     """
+    if not radius >= 1.0:
+        raise ValueError(f"the Gabor disc's radius must be at least one tap, not {radius}")
     reach = int(np.floor(radius))
     i, j = np.meshgrid(np.arange(-reach, reach + 1), np.arange(-reach, reach + 1), indexing="ij")
     inside = i ** 2 + j ** 2 <= radius ** 2

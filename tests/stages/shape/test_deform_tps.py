@@ -336,3 +336,52 @@ def test_the_warp_is_scipys_thin_plate_spline():
                                 kernel="thin_plate_spline", smoothing=smoothing)
     np.testing.assert_allclose(warp.displacement(pixels), reference((pixels - centre) / scale),
                                rtol=0, atol=1e-8)
+
+
+def _reference_assignment(source, target, max_step, step_weight):
+    """The match's Viterbi as first written (steps of one target sample at a time)."""
+    count, length = len(source), len(target)
+    expected = length / count
+    cost = np.full((count, length), np.inf)
+    previous = np.zeros((count, length), np.int64)
+    cost[0, 0] = ((source[0] - target[0]) ** 2).sum()
+    for k in range(1, count):
+        for j in range(length):
+            best, best_from = np.inf, 0
+            for step in range(min(max_step, j) + 1):
+                value = cost[k - 1, j - step]
+                if value < np.inf:
+                    value += step_weight * (step - expected) ** 2
+                    if value < best:
+                        best, best_from = value, j - step
+            if best < np.inf:
+                cost[k, j] = best + ((source[k] - target[j]) ** 2).sum()
+                previous[k, j] = best_from
+    best, best_end = np.inf, length - 1
+    for j in range(max(length - max_step, 0), length):
+        value = cost[count - 1, j] + step_weight * (length - j - expected) ** 2
+        if value < best:
+            best, best_end = value, j
+    assignment = np.empty(count, np.int64)
+    assignment[count - 1] = best_end
+    for k in range(count - 1, 0, -1):
+        assignment[k - 1] = previous[k, assignment[k]]
+    return assignment
+
+
+@pytest.mark.parametrize("ties", [False, True])
+def test_monotone_assignment_is_the_first_written_viterbi(ties):
+    # The kernel loops over steps outside and target samples inside (contiguous reads); it
+    # must pick the same assignment, ties (integer points) and unreachable cells included.
+    from hairstudio.stages.shape.contours import _monotone_assignment
+
+    rng = np.random.default_rng(11)
+    for _ in range(40):
+        count = int(rng.integers(2, 14))
+        length = int(rng.integers(count, 5 * count))
+        source = rng.integers(0, 6, (count, 2)).astype(float) if ties else rng.uniform(0, 20, (count, 2))
+        target = rng.integers(0, 6, (length, 2)).astype(float) if ties else rng.uniform(0, 20, (length, 2))
+        max_step = int(rng.integers(1, length + 2))
+        step_weight = float(rng.choice([0.0, 0.1, 2.0]))
+        assert np.array_equal(_monotone_assignment(source, target, max_step, step_weight),
+                              _reference_assignment(source, target, max_step, step_weight))
